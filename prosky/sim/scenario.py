@@ -1,0 +1,243 @@
+"""The Scenario: every physical constant and modelling choice of one UAV NOMA-mmWave network."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+DISTANCE_METRICS = ("euclidean", "reference_code")
+LOS_MODELS = ("always", "al_hourani")
+PAIRINGS = ("index", "near_far")
+TIMINGS = ("post_move", "pre_move")
+REWARDS = ("paper", "reference_code")
+OBSERVATIONS = ("paper", "reference_code")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One network: area, users, UAV limits, radio constants, reward and observation choices.
+
+    Positions are metres; the area is the square [area_min, area_max]^2 in x and y. Construct through
+    `prosky.sim.presets` or directly; every field is validated and a bad value raises ValueError
+    naming the field and the rule.
+    """
+
+    name: str = "custom"
+    """Label used in logs and run folders."""
+    users: tuple[tuple[float, float], ...] = ((4.0, 15.0), (-44.0, -49.0), (-5.0, 21.0), (47.0, 49.0))
+    """Ground-user (x, y) positions in metres."""
+    area_min: float = -50.0
+    """Lowest x and y the UAV may take, metres."""
+    area_max: float = 50.0
+    """Highest x and y the UAV may take, metres."""
+    start: tuple[float, float, float] = (0.0, 0.0, 50.0)
+    """UAV start position (x, y, h) in metres."""
+    h_min: float = 10.0
+    """Lowest UAV altitude h0, metres (> 0)."""
+    h_max: float = math.inf
+    """Highest UAV altitude, metres (inf: unbounded, as in the paper and the published code)."""
+    step_xy: float = 1.0
+    """Move per step on x and on y, metres (every step moves +-step_xy on both)."""
+    step_h: float = 1.0
+    """Move per step on h, metres (every step moves +-step_h)."""
+    alpha_init: float = 0.5
+    """Initial power share of each two-user cluster's first user (dimensionless, in [0, 1])."""
+    alpha_step: float = 0.01
+    """Change of each cluster's share per step (dimensionless)."""
+    power_dbm: float = 20.0
+    """Transmit power P_T per cluster resource, dBm."""
+    noise_dbm: float = -84.0
+    """Thermal noise power sigma^2 over the band, dBm."""
+    noise_figure_db: float = 0.0
+    """Receiver noise figure added to the thermal noise, dB (the published code uses 5 dB)."""
+    gain_const: float = 10.0**-6.4
+    """LoS path-gain constant C in g = C d^-a (linear, at 1 m; 10^-6.4 at 28 GHz)."""
+    path_loss_exp: float = 2.0
+    """LoS path-loss exponent a (dimensionless)."""
+    nlos_gain_const: float = 10.0**-7.2
+    """NLoS path-gain constant (linear, at 1 m), used only with los_model='al_hourani'."""
+    nlos_path_loss_exp: float = 2.92
+    """NLoS path-loss exponent, used only with los_model='al_hourani'."""
+    los_model: str = "always"
+    """'always' (every link LoS) or 'al_hourani' (urban LoS probability, drawn per link and step)."""
+    al_hourani_a: float = 9.6117
+    """Al-Hourani environment constant a (dimensionless, urban)."""
+    al_hourani_b: float = 0.1581
+    """Al-Hourani environment constant b (per degree of elevation, urban)."""
+    n_uav_antennas: int = 8
+    """UAV antenna elements N_uav (MIMO gain G = N_uav * N_ue)."""
+    n_ue_antennas: int = 8
+    """User antenna elements N_ue."""
+    bandwidth_hz: float = 2e9
+    """Channel bandwidth W, Hz."""
+    carrier_ghz: float = 28.0
+    """Carrier frequency f_c, GHz (documentary: the gain constant already holds it)."""
+    distance: str = "euclidean"
+    """'euclidean' 3D distance or 'reference_code' (|dx| + |dy| + h, as the published code computes)."""
+    pairing: str = "index"
+    """'index' (users (0,1), (2,3), ...) or 'near_far' (nearest to the start paired with the farthest)."""
+    timing: str = "post_move"
+    """'post_move': rates at the position after the step's move (paper); 'pre_move': gains at the position
+    before the move with the new shares, and the pre-move observation returned (published code)."""
+    reward: str = "paper"
+    """'paper' (unsatisfied users' SE term only) or 'reference_code' (every user's SE added)."""
+    observation: str = "paper"
+    """Observation layout: 'paper' (4 U + 1, scaled to O(1)) or 'reference_code' (2 U + K + 1, raw)."""
+    rmin: float = 0.0
+    """Minimum spectral efficiency R_min / W per user, bit/s/Hz (>= 0)."""
+    w_r: float = 10.0
+    """Reward weight on the sum SE when every user meets rmin."""
+    w_s: float = 100.0
+    """Reward per user that meets rmin."""
+    w_u: float = 1.0
+    """Reward weight on the SE of unsatisfied users ('paper') or of all users ('reference_code')."""
+    num_steps: int = 300
+    """Steps per episode."""
+    circuit_power_w: float = 10.0
+    """Constant UAV power added to P_T in energy efficiency, W."""
+    extra: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
+    """Free-form metadata (not used by the physics)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "users", tuple((float(x), float(y)) for x, y in _as_pairs(self.users)))
+        object.__setattr__(self, "start", tuple(float(v) for v in self.start))
+        _validate(self)
+
+    # ---- derived quantities -------------------------------------------------------------------
+    @property
+    def num_users(self) -> int:
+        """Number of ground users U."""
+        return len(self.users)
+
+    @property
+    def num_pairs(self) -> int:
+        """Number K of two-user clusters (an odd user count adds one single-user cluster)."""
+        return len(self.users) // 2
+
+    @property
+    def num_actions(self) -> int:
+        """Size of the discrete action set, 8 * 2**K."""
+        return 8 * 2**self.num_pairs
+
+    @property
+    def power_w(self) -> float:
+        """P_T in watts."""
+        return 10.0 ** ((self.power_dbm - 30.0) / 10.0)
+
+    @property
+    def noise_w(self) -> float:
+        """Noise power including the noise figure, watts."""
+        return 10.0 ** ((self.noise_dbm + self.noise_figure_db - 30.0) / 10.0)
+
+    @property
+    def mimo_gain(self) -> float:
+        """G = N_uav * N_ue."""
+        return float(self.n_uav_antennas * self.n_ue_antennas)
+
+    @property
+    def snr_scale(self) -> float:
+        """P_T G / sigma^2: multiply a path gain by this to get the full-power SNR."""
+        return self.power_w * self.mimo_gain / self.noise_w
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"Scenario has no field(s) {sorted(unknown)}")
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able dict of the fields (inf written as None)."""
+        out = {}
+        for f in fields(self):
+            if f.name == "extra":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, tuple):
+                v = [list(u) if isinstance(u, tuple) else u for u in v]
+            if isinstance(v, float) and math.isinf(v):
+                v = None
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Scenario:
+        """Inverse of `to_dict`."""
+        data = dict(data)
+        if data.get("h_max", 0.0) is None:
+            data["h_max"] = math.inf
+        return cls(**data)
+
+
+def _as_pairs(users) -> list:
+    try:
+        pairs = [tuple(u) for u in users]
+    except TypeError as e:
+        raise ValueError("users: must be a sequence of (x, y) pairs") from e
+    for u in pairs:
+        if len(u) != 2:
+            raise ValueError(f"users: each user must be an (x, y) pair, got {u!r}")
+    return pairs
+
+
+def _finite(s: Scenario, name: str) -> None:
+    v = getattr(s, name)
+    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+        raise ValueError(f"{name}: must be a finite number, got {v!r}")
+
+
+def _positive(s: Scenario, name: str) -> None:
+    _finite(s, name)
+    if getattr(s, name) <= 0:
+        raise ValueError(f"{name}: must be > 0, got {getattr(s, name)!r}")
+
+
+def _choice(s: Scenario, name: str, options: tuple[str, ...]) -> None:
+    if getattr(s, name) not in options:
+        raise ValueError(f"{name}: must be one of {options}, got {getattr(s, name)!r}")
+
+
+def _validate(s: Scenario) -> None:
+    for name in ("area_min", "area_max", "power_dbm", "noise_dbm", "noise_figure_db", "rmin",
+                 "w_r", "w_s", "w_u", "alpha_init", "alpha_step", "circuit_power_w"):
+        _finite(s, name)
+    for name in ("h_min", "step_xy", "step_h", "gain_const", "path_loss_exp", "nlos_gain_const",
+                 "nlos_path_loss_exp", "al_hourani_a", "al_hourani_b", "bandwidth_hz", "carrier_ghz"):
+        _positive(s, name)
+    if not (isinstance(s.h_max, (int, float)) and s.h_max > s.h_min):
+        raise ValueError(f"h_max: must be > h_min ({s.h_min}), got {s.h_max!r}")
+    if s.area_max <= s.area_min:
+        raise ValueError(f"area_max: must be > area_min ({s.area_min}), got {s.area_max}")
+    if s.rmin < 0:
+        raise ValueError(f"rmin: must be >= 0 bit/s/Hz, got {s.rmin}")
+    if not 0.0 <= s.alpha_init <= 1.0:
+        raise ValueError(f"alpha_init: must lie in [0, 1], got {s.alpha_init}")
+    if s.alpha_step < 0:
+        raise ValueError(f"alpha_step: must be >= 0, got {s.alpha_step}")
+    if s.circuit_power_w < 0:
+        raise ValueError(f"circuit_power_w: must be >= 0 W, got {s.circuit_power_w}")
+    for name in ("n_uav_antennas", "n_ue_antennas", "num_steps"):
+        v = getattr(s, name)
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise ValueError(f"{name}: must be an integer >= 1, got {v!r}")
+    if len(s.users) < 1:
+        raise ValueError("users: need at least one user")
+    for i, (x, y) in enumerate(s.users):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"users: user {i} has a non-finite position ({x}, {y})")
+        if not (s.area_min <= x <= s.area_max and s.area_min <= y <= s.area_max):
+            raise ValueError(
+                f"users: user {i} at ({x}, {y}) lies outside the area [{s.area_min}, {s.area_max}]^2")
+    if len(s.start) != 3 or not all(math.isfinite(v) for v in s.start):
+        raise ValueError(f"start: must be a finite (x, y, h) triple, got {s.start!r}")
+    x0, y0, h0 = s.start
+    if not (s.area_min <= x0 <= s.area_max and s.area_min <= y0 <= s.area_max):
+        raise ValueError(f"start: ({x0}, {y0}) lies outside the area [{s.area_min}, {s.area_max}]^2")
+    if not s.h_min <= h0 <= s.h_max:
+        raise ValueError(f"start: altitude {h0} must lie in [h_min, h_max] = [{s.h_min}, {s.h_max}]")
+    _choice(s, "distance", DISTANCE_METRICS)
+    _choice(s, "los_model", LOS_MODELS)
+    _choice(s, "pairing", PAIRINGS)
+    _choice(s, "timing", TIMINGS)
+    _choice(s, "reward", REWARDS)
+    _choice(s, "observation", OBSERVATIONS)
