@@ -16,20 +16,23 @@ def distance(uav: torch.Tensor, users: torch.Tensor, metric: str = "euclidean") 
     'reference_code' is |dx| + |dy| + h, what the published code computes (it sums the square roots of
     the squared components).
     """
-    d = uav[..., None, :2] - users  # [..., U, 2]
-    h = uav[..., None, 2]  # [..., 1]
+    # x and y apart: a broadcast over a trailing size-2 axis is several times slower at large batch
+    dx = uav[..., 0:1] - users[..., 0]  # [..., U]
+    dy = uav[..., 1:2] - users[..., 1]  # [..., U]
+    h = uav[..., 2:3]  # [..., 1]
     if metric == "euclidean":
-        return torch.sqrt((d * d).sum(-1) + h * h)
+        return torch.sqrt(dx * dx + dy * dy + h * h)
     if metric == "reference_code":
-        return d.abs().sum(-1) + h.abs()
+        return dx.abs() + dy.abs() + h.abs()
     raise ValueError(f"distance: unknown metric {metric!r}")
 
 
 def elevation_deg(uav: torch.Tensor, users: torch.Tensor) -> torch.Tensor:
     """Elevation angle of the UAV seen from each user, degrees. [..., 3], [..., U, 2] -> [..., U]."""
-    d = uav[..., None, :2] - users
-    ground = torch.sqrt((d * d).sum(-1))
-    return torch.rad2deg(torch.atan2(uav[..., None, 2].expand_as(ground), ground))
+    dx = uav[..., 0:1] - users[..., 0]  # [..., U]
+    dy = uav[..., 1:2] - users[..., 1]
+    ground = torch.sqrt(dx * dx + dy * dy)
+    return torch.rad2deg(torch.atan2(uav[..., 2:3].expand_as(ground), ground))
 
 
 def los_probability(uav: torch.Tensor, users: torch.Tensor, a: float, b: float) -> torch.Tensor:
@@ -43,18 +46,22 @@ def path_gain(
     uav: torch.Tensor,
     users: torch.Tensor,
     generator: torch.Generator | None = None,
+    uniform: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Linear path gain g of every link, [..., 3], [..., U, 2] -> [..., U].
 
     LoS links follow g = C d^-a. With scn.los_model == 'al_hourani' each link is LoS with the
-    Al-Hourani probability, drawn from `generator`, and NLoS links use the NLoS constant and exponent.
+    Al-Hourani probability and NLoS links use the NLoS constant and exponent; the link is LoS where
+    `uniform` [..., U] (U(0, 1) draws, e.g. drawn ahead for a compiled step) is below that probability,
+    or, without `uniform`, where a draw from `generator` is.
     """
     d = distance(uav, users, scn.distance)
     g_los = scn.gain_const * d.pow(-scn.path_loss_exp)
     if scn.los_model == "always":
         return g_los
     p = los_probability(uav, users, scn.al_hourani_a, scn.al_hourani_b)
-    u = torch.rand(p.shape, generator=generator, device=p.device, dtype=p.dtype)
+    u = uniform if uniform is not None else torch.rand(p.shape, generator=generator, device=p.device,
+                                                       dtype=p.dtype)
     g_nlos = scn.nlos_gain_const * d.pow(-scn.nlos_path_loss_exp)
     return torch.where(u < p, g_los, g_nlos)
 

@@ -2,14 +2,52 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 
 from .actions import action_table
 from .channel import path_gain
-from .noma import make_clusters, spectral_efficiency, user_shares
+from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
 from .observation import ObsInput, obs_dim, observe
 from .reward import reward
 from .scenario import Scenario
+
+
+class StepOut(NamedTuple):
+    """What one step computes; `state` and `alpha` are the next step's inputs."""
+
+    state: torch.Tensor  # [B, 3 + K] (x, y, h, share_1 .. share_K) after the move
+    alpha: torch.Tensor  # [B, U] per-user shares after the move
+    obs: torch.Tensor  # [B, obs_dim]
+    reward: torch.Tensor  # [B]
+    se: torch.Tensor  # [B, U] bit/s/Hz
+    gain: torch.Tensor  # [B, U] path gains the rates used
+    rate_pos: torch.Tensor  # [B, 3] position the rates were computed at
+
+
+def step_physics(scn: Scenario, state: torch.Tensor, alpha: torch.Tensor, delta: torch.Tensor,
+                 actions: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, users: torch.Tensor,
+                 clusters: Clusters, uniform: torch.Tensor | None = None) -> StepOut:
+    """One step of B envs as a pure function of tensors (what `UavNomaEnv.step` runs or compiles).
+
+    state [B, 3 + K] before the move and alpha [B, U] its per-user shares; delta [A, 3 + K] the signed
+    change of each action (action table x step sizes); actions [B] long, in range; lo, hi [3 + K] the
+    bounds of the state; users [B, U, 2]; uniform [B, U] the LoS draws for los_model='al_hourani'.
+    """
+    new_state = torch.clamp(state + delta.index_select(0, actions), lo, hi)  # [B, 3 + K]
+    new_alpha = user_shares(new_state[:, 3:], clusters, users.shape[-2])  # [B, U]
+    if scn.timing == "pre_move":  # gains and observation at the position before the move
+        rate_pos = state[:, :3]
+        gain = path_gain(scn, rate_pos, users, uniform=uniform)  # [B, U]
+        obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
+    else:
+        rate_pos = new_state[:, :3]
+        gain = path_gain(scn, rate_pos, users, uniform=uniform)
+        obs = observe(scn, ObsInput(rate_pos, new_state[:, 3:], users, gain, new_alpha, new_state))
+    se = spectral_efficiency(gain * scn.snr_scale, new_alpha, clusters)  # [B, U]
+    r = reward(se, scn.rmin, scn.w_r, scn.w_s, scn.w_u, scn.reward)  # [B]
+    return StepOut(new_state, new_alpha, obs, r, se, gain, rate_pos)
 
 
 class UavNomaEnv:
@@ -18,12 +56,16 @@ class UavNomaEnv:
     State is held as tensors: UAV position pos [B, 3], pair shares share [B, K], user layout
     users [B, U, 2] (a different layout per env is allowed: pass `users`). Every env resets together,
     so an episode is exactly `scenario.num_steps` steps and `truncated` is set on the last one; stepping
-    past it raises until `reset()`. No Python loop over envs or users runs per step.
+    past it raises until `reset()`. No Python loop over envs or users runs per step. `compile=True`
+    runs the step through `torch.compile(step_physics)`: same numbers up to float rounding; about 2x
+    faster on CPU at tens of envs, not faster from a few thousand (benchmarks/bench_env.py); each new
+    Scenario recompiles (torch's recompile limit applies).
     """
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, device: str | torch.device = "cpu",
                  dtype: torch.dtype = torch.float32, seed: int | None = 0,
-                 users: torch.Tensor | None = None, validate_actions: bool = True) -> None:
+                 users: torch.Tensor | None = None, validate_actions: bool = True,
+                 compile: bool = False) -> None:
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         if dtype not in (torch.float32, torch.float64):
@@ -39,15 +81,29 @@ class UavNomaEnv:
         self.num_users, self.num_pairs = s.num_users, s.num_pairs
         self.num_actions = s.num_actions
         self.obs_dim = obs_dim(s)
-        self._table = action_table(s.num_pairs, dtype, self.device)  # [A, 3 + K]
-        self._steps = torch.tensor([s.step_xy, s.step_xy, s.step_h], dtype=dtype, device=self.device)
-        self._lo = torch.tensor([s.area_min, s.area_min, s.h_min], dtype=dtype, device=self.device)
-        self._hi = torch.tensor([s.area_max, s.area_max, s.h_max], dtype=dtype, device=self.device)
+        K = s.num_pairs
+        self._table = action_table(K, dtype, self.device)  # [A, 3 + K]
+        steps = [s.step_xy, s.step_xy, s.step_h] + [s.alpha_step] * K
+        self._delta = self._table * torch.tensor(steps, dtype=dtype, device=self.device)  # [A, 3 + K]
+        self._lo = torch.tensor([s.area_min, s.area_min, s.h_min] + [0.0] * K, dtype=dtype,
+                                device=self.device)  # [3 + K]
+        self._hi = torch.tensor([s.area_max, s.area_max, s.h_max] + [1.0] * K, dtype=dtype,
+                                device=self.device)  # [3 + K]
         self._start = torch.tensor(s.start, dtype=dtype, device=self.device)
-        self._snr_scale = s.snr_scale
+        self._step_fn = torch.compile(step_physics) if compile else step_physics
         self.set_users(users)
         self.t = 0
         self._needs_reset = True
+
+    @property
+    def pos(self) -> torch.Tensor:
+        """UAV position [B, 3] (x, y, h) (read-only view of the state)."""
+        return self._state[:, :3]
+
+    @property
+    def share(self) -> torch.Tensor:
+        """First-user power share of each two-user cluster [B, K] (read-only view of the state)."""
+        return self._state[:, 3:]
 
     @property
     def action_table(self) -> torch.Tensor:
@@ -80,14 +136,15 @@ class UavNomaEnv:
         if users is not None:
             self.set_users(users)
         B, K = self.num_envs, self.num_pairs
-        self.pos = self._start.expand(B, 3).clone()  # [B, 3]
-        self.share = torch.full((B, K), self.scenario.alpha_init, dtype=self.dtype, device=self.device)
+        share = torch.full((B, K), self.scenario.alpha_init, dtype=self.dtype, device=self.device)
+        self._state = torch.cat([self._start.expand(B, 3), share], dim=1)  # [B, 3 + K]
         self.t = 0
         self._needs_reset = False
         gain = path_gain(self.scenario, self.pos, self.users, self.generator)
-        alpha = user_shares(self.share, self.clusters, self.num_users)
-        obs = observe(self.scenario, ObsInput(self.pos, self.share, self.users, gain, alpha))
-        return obs, {"position": self.pos.clone(), "alpha": alpha}
+        self._alpha = user_shares(self.share, self.clusters, self.num_users)  # [B, U]
+        obs = observe(self.scenario, ObsInput(self.pos, self.share, self.users, gain, self._alpha,
+                                              self._state))
+        return obs, {"position": self.pos.clone(), "alpha": self._alpha}
 
     def _check(self, actions: torch.Tensor) -> torch.Tensor:
         if not isinstance(actions, torch.Tensor):
@@ -96,9 +153,11 @@ class UavNomaEnv:
             raise TypeError(f"actions: expected an integer tensor, got dtype {actions.dtype}")
         if actions.shape != (self.num_envs,):
             raise ValueError(f"actions: expected shape [{self.num_envs}], got {list(actions.shape)}")
-        if self.validate_actions and ((actions < 0) | (actions >= self.num_actions)).any():
-            bad = actions[(actions < 0) | (actions >= self.num_actions)][0].item()
-            raise ValueError(f"actions: each action must lie in [0, {self.num_actions}), got {bad}")
+        if self.validate_actions:
+            lo, hi = torch.aminmax(actions)
+            if lo < 0 or hi >= self.num_actions:
+                bad = int(lo) if lo < 0 else int(hi)
+                raise ValueError(f"actions: each action must lie in [0, {self.num_actions}), got {bad}")
         return actions.to(self.device, torch.long)
 
     def step(self, actions: torch.Tensor):
@@ -110,28 +169,34 @@ class UavNomaEnv:
         if self._needs_reset:
             raise RuntimeError("step: call reset() first (the episode has ended or never started)")
         s = self.scenario
-        move = self._table[self._check(actions)]  # [B, 3 + K]
-        new_pos = torch.minimum(torch.maximum(self.pos + move[:, :3] * self._steps, self._lo), self._hi)
-        new_share = (self.share + move[:, 3:] * s.alpha_step).clamp(0.0, 1.0)  # [B, K]
-        alpha = user_shares(new_share, self.clusters, self.num_users)  # [B, U]
-        if s.timing == "pre_move":  # gains and observation at the position before the move
-            rate_pos = self.pos
-            gain = path_gain(s, rate_pos, self.users, self.generator)  # [B, U]
-            obs_alpha = user_shares(self.share, self.clusters, self.num_users)
-            obs = observe(s, ObsInput(self.pos, self.share, self.users, gain, obs_alpha))
-        else:
-            rate_pos = new_pos
-            gain = path_gain(s, rate_pos, self.users, self.generator)
-            obs = None
-        se = spectral_efficiency(gain * self._snr_scale, alpha, self.clusters)  # [B, U]
-        r = reward(se, s.rmin, s.w_r, s.w_s, s.w_u, s.reward)  # [B]
-        self.pos, self.share = new_pos, new_share
-        if obs is None:
-            obs = observe(s, ObsInput(self.pos, self.share, self.users, gain, alpha))
+        actions = self._check(actions)
+        uniform = None
+        if s.los_model == "al_hourani":  # drawn here so that the step itself stays a pure function
+            uniform = torch.rand((self.num_envs, self.num_users), generator=self.generator,
+                                 dtype=self.dtype, device=self.device)
+        out = self._step_fn(s, self._state, self._alpha, self._delta, actions, self._lo, self._hi,
+                            self.users, self.clusters, uniform)
+        self._state, self._alpha = out.state, out.alpha
         self.t += 1
         done = self.t >= s.num_steps
         self._needs_reset = done
         terminated = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         truncated = torch.full((self.num_envs,), done, dtype=torch.bool, device=self.device)
-        info = {"se": se, "position": rate_pos, "alpha": alpha, "gain": gain, "t": self.t}
-        return obs, r, terminated, truncated, info
+        info = {"se": out.se, "position": out.rate_pos, "alpha": out.alpha, "gain": out.gain, "t": self.t}
+        return out.obs, out.reward, terminated, truncated, info
+
+    def functional(self):
+        """(step, state, alpha): a pure `step(state, alpha, actions) -> StepOut` with this env's constants
+        bound, and the current state [B, 3 + K] and shares [B, U] — for fusing the env into a compiled
+        rollout (no validation, LoS always; see prosky.train.evaluator)."""
+        if self.scenario.los_model != "always":
+            raise ValueError("functional: only los_model='always' has a pure step without random draws")
+        if self._needs_reset:
+            raise RuntimeError("functional: call reset() first")
+        s, delta, lo, hi, users, clusters = (self.scenario, self._delta, self._lo, self._hi, self.users,
+                                             self.clusters)
+
+        def step(state: torch.Tensor, alpha: torch.Tensor, actions: torch.Tensor) -> StepOut:
+            return step_physics(s, state, alpha, delta, actions, lo, hi, users, clusters, None)
+
+        return step, self._state, self._alpha

@@ -70,8 +70,8 @@ def user_shares(share: torch.Tensor, clusters: Clusters, num_users: int) -> torc
 
 def is_weak(snr: torch.Tensor, clusters: Clusters) -> torch.Tensor:
     """True [B, U] for the weak user of each pair: the smaller gain (on a tie, the second user)."""
-    other = snr.gather(1, clusters.partner)
-    return (snr < other) | ((snr == other) & ~clusters.is_first)
+    other = snr.gather(1, clusters.partner)  # [B, U]
+    return torch.where(clusters.is_first, snr < other, snr <= other)
 
 
 def spectral_efficiency(snr: torch.Tensor, alpha: torch.Tensor, clusters: Clusters) -> torch.Tensor:
@@ -86,11 +86,13 @@ def spectral_efficiency(snr: torch.Tensor, alpha: torch.Tensor, clusters: Cluste
 
 
 def min_weak_share(snr_weak: torch.Tensor, rmin: float) -> torch.Tensor:
-    """Smallest weak-user share meeting SE >= rmin: (2^r - 1) / 2^r (1 + 1 / X_w), capped at 1.
+    """Smallest weak-user share meeting SE >= rmin: (2^r - 1) / 2^r (1 + 1 / X_w), in [0, 1].
 
     From log2((1 + X_w) / (1 + a_s X_w)) >= r with a_s = 1 - a_w; the sum SE of a pair grows with the
     strong user's share, so this is also the sum-rate-optimal split whenever the strong user still meets
-    rmin (see prosky.baselines.oracle).
+    rmin (derivation in prosky.baselines.split).
     """
+    if rmin == 0:  # no constraint: the weak user needs nothing (also for a zero gain)
+        return torch.zeros_like(snr_weak)
     c = 1.0 - 2.0 ** (-rmin)
     return torch.clamp(c * (1.0 + 1.0 / snr_weak), max=1.0)

@@ -1,0 +1,209 @@
+"""UavNomaEnv contracts: shapes, dtypes, episode boundaries, the action table and input validation."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from prosky.sim import Scenario, UavNomaEnv, action_table, num_actions, obs_dim, presets, rollout
+from prosky.sim.actions import XY_SIGNS
+
+
+# ---- shapes, dtypes, episode boundaries -----------------------------------------------------------
+@pytest.mark.parametrize("B", [1, 7, 1000])
+@pytest.mark.parametrize("preset", ["reference_code", "paper"])
+def test_shapes_dtypes_and_truncation(B: int, preset: str) -> None:
+    scn = presets.get(preset, num_steps=50)
+    env = UavNomaEnv(scn, num_envs=B)
+    U, A = scn.num_users, scn.num_actions
+    obs, info = env.reset()
+    assert obs.shape == (B, obs_dim(scn)) == (B, env.obs_dim) and obs.dtype == torch.float32
+    assert info["position"].shape == (B, 3) and info["alpha"].shape == (B, U)
+    g = torch.Generator().manual_seed(B)
+    for t in range(scn.num_steps):
+        obs, r, term, trunc, info = env.step(torch.randint(0, A, (B,), generator=g))
+        assert obs.shape == (B, env.obs_dim) and obs.dtype == torch.float32
+        assert r.shape == (B,) and r.dtype == torch.float32
+        assert term.shape == trunc.shape == (B,) and term.dtype == trunc.dtype == torch.bool
+        assert info["se"].shape == (B, U) and info["se"].dtype == torch.float32
+        assert info["position"].shape == (B, 3) and info["alpha"].shape == (B, U)
+        assert not term.any()
+        assert bool(trunc.all()) if t == scn.num_steps - 1 else not trunc.any()
+        assert info["t"] == t + 1
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(torch.zeros(B, dtype=torch.long))
+    env.reset()  # a new episode may start
+    env.step(torch.zeros(B, dtype=torch.long))
+
+
+def test_step_before_reset_raises() -> None:
+    env = UavNomaEnv(presets.paper(), num_envs=2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(torch.zeros(2, dtype=torch.long))
+
+
+def test_float64_honoured_and_close_to_float32() -> None:
+    scn = presets.reference_code(rmin=0.0)
+    e32, e64 = UavNomaEnv(scn, 16), UavNomaEnv(scn, 16, dtype=torch.float64)
+    o32, _ = e32.reset()
+    o64, _ = e64.reset()
+    assert o64.dtype == torch.float64 and e64.pos.dtype == e64.share.dtype == torch.float64
+    g = torch.Generator().manual_seed(0)
+    for _ in range(scn.num_steps):
+        a = torch.randint(0, scn.num_actions, (16,), generator=g)
+        o32, r32, _, _, i32 = e32.step(a)
+        o64, r64, _, _, i64 = e64.step(a)
+        assert r64.dtype == i64["se"].dtype == i64["alpha"].dtype == torch.float64
+    torch.testing.assert_close(r32.double(), r64, rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(o32.double(), o64, rtol=1e-5, atol=1e-5)
+
+
+def test_int32_actions_accepted() -> None:
+    env = UavNomaEnv(presets.paper(), num_envs=3)
+    env.reset()
+    _, r, _, _, _ = env.step(torch.tensor([0, 5, 31], dtype=torch.int32))
+    assert r.shape == (3,)
+
+
+def test_rollout_metrics_match_manual_loop() -> None:
+    scn = presets.reference_code(num_steps=40, rmin=0.5)
+    env = UavNomaEnv(scn, 4, dtype=torch.float64)
+    policy = lambda obs, t: torch.full((4,), t % 32, dtype=torch.long)  # noqa: E731
+    res = rollout(env, policy, record=True)
+    env.reset()
+    tot_r, tot_se = torch.zeros(4, dtype=torch.float64), torch.zeros(4, 4, dtype=torch.float64)
+    for t in range(40):
+        _, r, _, _, info = env.step(policy(None, t))
+        tot_r, tot_se = tot_r + r, tot_se + info["se"]
+    torch.testing.assert_close(res.mean_reward, tot_r / 40)
+    torch.testing.assert_close(res.mean_se, tot_se / 40)
+    torch.testing.assert_close(res.sum_rate_gbps, 2.0 * (tot_se / 40).sum(-1))
+    torch.testing.assert_close(res.ee_gbit_per_joule, res.sum_rate_gbps / (0.1 + 10.0))
+    assert res.actions.shape == (40, 4) and res.se_trace.shape == (40, 4, 4)
+
+
+# ---- the action table -----------------------------------------------------------------------------
+def test_action_table_published_order_k2() -> None:
+    table = action_table(2)
+    assert table.shape == (32, 5) and num_actions(2) == 32
+    xy = [(1, 1), (-1, -1), (-1, 1), (1, -1)]
+    da = [(1, 1), (1, -1), (-1, 1), (-1, -1)]
+    for i in range(32):
+        j = i % 16
+        want = [*xy[j % 4], 1 if i < 16 else -1, *da[j // 4]]
+        assert table[i].tolist() == want, i
+
+
+@pytest.mark.parametrize("K", [0, 1, 2, 3])
+def test_action_table_general_k(K: int) -> None:
+    table = action_table(K, dtype=torch.float64)
+    n, half = 8 * 2**K, 4 * 2**K
+    assert table.shape == (n, 3 + K) and table.dtype == torch.float64 and num_actions(K) == n
+    for i in range(n):
+        j = i % half
+        c = j // 4
+        shares = [-1 if (c >> (K - 1 - k)) & 1 else 1 for k in range(K)]
+        assert table[i].tolist() == [*XY_SIGNS[j % 4], 1 if i < half else -1, *shares], i
+    assert len({tuple(r) for r in table.tolist()}) == n  # every action distinct
+
+
+@pytest.mark.parametrize("U,K", [(1, 0), (3, 1), (5, 2), (6, 3)])
+def test_env_action_count_follows_clusters(U: int, K: int) -> None:
+    scn = presets.random_layout(num_users=U)
+    env = UavNomaEnv(scn, 2)
+    assert scn.num_pairs == K and env.num_actions == 8 * 2**K
+    assert env.action_table.shape == (8 * 2**K, 3 + K)
+
+
+# ---- bad input ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("make,field", [
+    (lambda: presets.get("nope"), "scenario"),
+    (lambda: presets.reference_code(power_dbm=math.nan), "power_dbm"),
+    (lambda: presets.paper(power_dbm=math.inf), "power_dbm"),
+    (lambda: presets.paper(power_dbm=-math.inf), "power_dbm"),
+    (lambda: presets.paper(rmin=-0.1), "rmin"),
+    (lambda: presets.paper(rmin=math.nan), "rmin"),
+    (lambda: presets.paper(users=()), "users"),
+    (lambda: presets.random_layout(num_users=0), "num_users"),
+    (lambda: presets.paper(users=((0.0, 0.0), (60.0, 0.0))), "users"),
+    (lambda: presets.reference_code(users=((-1.0, 5.0),)), "users"),
+    (lambda: presets.paper(users=((0.0, 0.0, 1.0),)), "users"),
+    (lambda: presets.paper(h_min=0.0), "h_min"),
+    (lambda: presets.paper(h_min=-5.0), "h_min"),
+    (lambda: presets.paper(num_steps=0), "num_steps"),
+    (lambda: presets.paper(pairing="random"), "pairing"),
+    (lambda: presets.paper().replace(bogus=1), "bogus"),
+    (lambda: UavNomaEnv(presets.paper(), num_envs=0), "num_envs"),
+    (lambda: UavNomaEnv(presets.paper(), dtype=torch.float16), "dtype"),
+])
+def test_bad_scenario_or_env_raises_naming_field(make, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        make()
+
+
+@pytest.mark.parametrize("users", [
+    torch.zeros(4, 3),  # wrong last dim
+    torch.zeros(3, 2),  # wrong user count
+    torch.zeros(2, 4, 2),  # wrong batch
+    torch.zeros(5, 4, 2, 1),
+    torch.zeros(8),
+])
+def test_bad_users_shape_raises(users: torch.Tensor) -> None:
+    with pytest.raises(ValueError, match="users"):
+        UavNomaEnv(presets.paper(), num_envs=5, users=users)
+
+
+@pytest.mark.parametrize("users", [torch.full((4, 2), 60.0),
+                                   torch.tensor([[0.0, 0.0]] * 3 + [[math.nan, 0.0]])])
+def test_users_tensor_outside_area_or_nan_raises(users: torch.Tensor) -> None:
+    env = UavNomaEnv(presets.paper(), num_envs=2)
+    with pytest.raises(ValueError, match="users"):
+        env.set_users(users)
+    with pytest.raises(ValueError, match="users"):
+        env.reset(users=users)
+
+
+@pytest.mark.parametrize("actions,exc", [
+    (torch.zeros(3, dtype=torch.long), ValueError),  # wrong shape
+    (torch.zeros(4, 1, dtype=torch.long), ValueError),
+    (torch.zeros((), dtype=torch.long), ValueError),
+    (torch.zeros(4), TypeError),  # float actions
+    (torch.zeros(4, dtype=torch.float64), TypeError),
+    (torch.zeros(4, dtype=torch.bool), TypeError),
+    ([0, 1, 2, 3], TypeError),  # not a tensor
+    (torch.tensor([0, 1, -1, 2]), ValueError),  # negative
+    (torch.tensor([0, 1, 32, 2]), ValueError),  # >= n_actions
+    (torch.tensor([0, 1, 2, 1000]), ValueError),
+])
+def test_bad_actions_raise_naming_actions(actions, exc) -> None:
+    env = UavNomaEnv(presets.reference_code(), num_envs=4)
+    env.reset()
+    with pytest.raises(exc, match="actions"):
+        env.step(actions)
+
+
+def test_scenario_is_frozen_and_round_trips() -> None:
+    scn = presets.reference_code(rmin=1.5)
+    with pytest.raises(AttributeError):
+        scn.rmin = 0.0  # type: ignore[misc]
+    assert Scenario.from_dict(scn.to_dict()) == scn
+
+
+@pytest.mark.slow
+def test_compiled_step_matches_eager() -> None:
+    """compile=True runs torch.compile(step_physics): same numbers up to float rounding."""
+    scn = presets.paper(rmin=0.5, los_model="al_hourani", num_steps=30)
+    eager = UavNomaEnv(scn, 16, dtype=torch.float64, seed=2)
+    comp = UavNomaEnv(scn, 16, dtype=torch.float64, seed=2, compile=True)
+    torch.testing.assert_close(eager.reset()[0], comp.reset()[0])
+    g = torch.Generator().manual_seed(0)
+    for _ in range(scn.num_steps):
+        a = torch.randint(0, scn.num_actions, (16,), generator=g)
+        o1, r1, _, t1, i1 = eager.step(a)
+        o2, r2, _, t2, i2 = comp.step(a)
+        torch.testing.assert_close(o1, o2, rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(r1, r2, rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(i1["se"], i2["se"], rtol=1e-12, atol=1e-12)
+        assert torch.equal(t1, t2)
