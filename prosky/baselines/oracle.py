@@ -1,0 +1,39 @@
+"""The oracle: the exact static optimum and a true upper bound on any policy's episode sum rate.
+
+No published work offers either. `static_optimum` (prosky.baselines.static) is the best hover point and
+power split under every constraint; `episode_upper_bound` (prosky.baselines.episode) bounds what any
+policy can reach in one episode from the start state under the movement and share-step limits, and
+measures a constructive policy through the env to show the gap. `evaluate` bundles both for the CLI.
+"""
+
+from __future__ import annotations
+
+from prosky.sim.scenario import Scenario
+
+from .episode import episode_upper_bound
+from .split import best_split, evaluate_positions, share_lattice
+from .static import static_optimum
+
+__all__ = ["static_optimum", "episode_upper_bound", "evaluate", "best_split", "evaluate_positions",
+           "share_lattice"]
+
+
+def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
+    """Both oracle results in one JSON-able dict (the `prosky evaluate oracle` payload).
+
+    sum_rate_gbps, se_bps_hz, ee_gbit_per_joule, rates, position, alpha, share, feasible, reason: the
+    static optimum (sum_rate_gbps None when no position meets rmin); static_optimum_gbps,
+    upper_bound_gbps, grid_share_gbps, unconstrained_gbps, domain, tolerance_gbps: its details;
+    episode_upper_bound_gbps, episode_upper_bound_unconstrained_gbps, per_step_bound_gbps, bound_method,
+    steps_constrained, constructive_gbps, constructive, gap_gbps, target: from `episode_upper_bound`;
+    wall_s: seconds for both.
+    """
+    stat = static_optimum(scenario)
+    ep = episode_upper_bound(scenario, constructive=constructive)
+    out = dict(stat, algo="oracle")
+    for k in ("episode_upper_bound_gbps", "episode_upper_bound_unconstrained_gbps", "per_step_bound_gbps",
+              "bound_method", "steps_constrained", "num_steps", "timing", "constructive_gbps", "constructive",
+              "constructive_path_gbps", "constructive_target_gbps", "gap_gbps", "target"):
+        out[k] = ep.get(k)
+    out["wall_s"] = ep["wall_s"]
+    return out
