@@ -1,0 +1,44 @@
+"""Checkpoints: the whole Population state in one pickle, written atomically.
+
+The file holds config, genomes, species, innovation tracker, counters and the RNG state (all in
+one pickle, so shared references between species and genomes survive). Reporters are not
+saved; add them again after ``Population.restore``. Only restore files you trust (pickle).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import tempfile
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from prosky.neat.population import Population
+
+FORMAT = "prosky.neat.checkpoint/1"
+
+
+def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> None:
+    """Pickle ``population`` to a temp file in path's folder, fsync, then os.replace onto path."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".ckpt", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump({"format": FORMAT, "population": population}, f, protocol=pickle.HIGHEST_PROTOCOL)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_checkpoint(path: str | os.PathLike[str]) -> Population:
+    """The Population stored by ``save_checkpoint``."""
+    with open(path, "rb") as f:
+        data = pickle.load(f)
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT})")
+    return data["population"]

@@ -1,0 +1,158 @@
+"""``Population``: the NEAT loop with an ask/tell interface (neat-python's Population.run, split).
+
+One generation is ``genomes = pop.ask()``, evaluate them, ``pop.tell(fitnesses)``. ``tell`` does
+what neat-python's loop body does after evaluation, in the same order: best genome, post_evaluate,
+termination test, reproduction, extinction handling, speciation, end_generation, generation += 1.
+All randomness comes from the population's own ``random.Random(seed)``.
+
+Deliberate differences: ``best_genome`` is a copy taken when it was best (neat-python keeps a
+reference, whose fitness a re-evaluated elite may later overwrite); fitnesses must be finite.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+from collections.abc import Callable, Sequence
+
+from prosky.neat.config import Config
+from prosky.neat.genome import Genome
+from prosky.neat.innovation import InnovationTracker
+from prosky.neat.reporting import Reporter, ReporterSet
+from prosky.neat.reproduction import Reproduction
+from prosky.neat.species import SpeciesSet
+from prosky.neat.stagnation import Stagnation
+from prosky.neat.stats import mean
+
+FITNESS_CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"max": max, "min": min, "mean": mean}
+
+
+class CompleteExtinctionException(Exception):
+    """Every species stagnated and ``reset_on_extinction`` is False."""
+
+
+class Population:
+    """A NEAT population: genomes, species, innovation state and RNG, advanced by ask/tell."""
+
+    def __init__(self, config: Config, seed: int | None = None) -> None:
+        """A fresh generation 0; seed falls back to ``config.neat.seed``, then 0."""
+        if seed is None:
+            seed = config.neat.seed if config.neat.seed is not None else 0
+        self.config = config
+        self.seed = seed
+        self.rng = random.Random(seed)
+        self.reporters = ReporterSet()
+        gc = config.genome
+        self.innovation = InnovationTracker(next_node_key=gc.num_outputs + gc.num_hidden)
+        self.stagnation = Stagnation(config.stagnation)
+        self.reproduction = Reproduction(config.reproduction, gc, self.stagnation, self.innovation)
+        self.fitness_criterion = FITNESS_CRITERIA[config.neat.fitness_criterion]
+        self.population: dict[int, Genome] = self.reproduction.create_new(config.neat.pop_size, self.rng)
+        self.species = SpeciesSet(config.species_set)
+        self.generation = 0
+        self.species.speciate(gc, self.population, self.generation, self.reporters)
+        self.best_genome: Genome | None = None
+        self.done = False
+        self._started = False
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["reporters"] = None  # reporters may hold files or writers; re-add after restore
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.reporters = ReporterSet()
+
+    def add_reporter(self, reporter: Reporter) -> None:
+        """Register a reporter."""
+        self.reporters.add(reporter)
+
+    def remove_reporter(self, reporter: Reporter) -> None:
+        """Unregister a reporter."""
+        self.reporters.remove(reporter)
+
+    def ask(self) -> list[Genome]:
+        """The current generation's genomes, in a stable order (the order ``tell`` expects)."""
+        if not self._started and not self.done:
+            self._started = True
+            self.reporters.start_generation(self.generation)
+        return list(self.population.values())
+
+    def tell(self, fitnesses: Sequence[float]) -> None:
+        """Record fitnesses (aligned with ``ask()``) and, unless done, breed the next generation."""
+        if self.done:
+            raise RuntimeError("population is done (fitness threshold reached); no further generations")
+        genomes = self.ask()
+        if len(fitnesses) != len(genomes):
+            raise ValueError(f"got {len(fitnesses)} fitnesses for {len(genomes)} genomes")
+        values = []
+        for g, f in zip(genomes, fitnesses, strict=True):
+            try:
+                v = float(f)
+            except (TypeError, ValueError):
+                raise ValueError(f"fitness of genome {g.key} is {f!r}, not a number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"fitness of genome {g.key} is {v!r}; fitness must be finite")
+            values.append(v)
+        best = genomes[0]
+        for g, v in zip(genomes, values, strict=True):
+            g.fitness = v
+            if v > best.fitness:  # type: ignore[operator]
+                best = g
+        self.reporters.post_evaluate(self.config, self.population, self.species, best)
+        if self.best_genome is None or best.fitness > self.best_genome.fitness:  # type: ignore[operator]
+            self.best_genome = best.copy()
+        if not self.config.neat.no_fitness_termination:
+            if self.fitness_criterion(values) >= self.config.neat.fitness_threshold:
+                self.reporters.found_solution(self.config, self.generation, best)
+                self.done = True
+                return
+        self._next_generation()
+
+    def _next_generation(self) -> None:
+        cfg = self.config
+        self.population = self.reproduction.reproduce(self.species, cfg.neat.pop_size, self.generation,
+                                                      self.rng, self.reporters)
+        if not self.species.species:
+            self.reporters.complete_extinction()
+            if not cfg.neat.reset_on_extinction:
+                raise CompleteExtinctionException(f"all species stagnated in generation {self.generation}")
+            self.population = self.reproduction.create_new(cfg.neat.pop_size, self.rng)
+        self.reporters.post_reproduction(cfg, self.population, self.species)
+        self.species.speciate(cfg.genome, self.population, self.generation, self.reporters)
+        self.reporters.end_generation(cfg, self.population, self.species)
+        self.generation += 1
+        self._started = False
+
+    def run(self, evaluate: Callable[[list[Genome]], Sequence[float]],
+            generations: int | None = None) -> Genome | None:
+        """Up to ``generations`` ask/evaluate/tell rounds (None: until solved); returns best_genome.
+
+        ``evaluate(genomes)`` returns their fitnesses in order (unlike neat-python's
+        ``fitness_function(genome_items, config)``, which assigns them).
+        """
+        if self.config.neat.no_fitness_termination and generations is None:
+            raise ValueError("cannot run without a generation limit when no_fitness_termination is set")
+        k = 0
+        while not self.done and (generations is None or k < generations):
+            k += 1
+            genomes = self.ask()
+            self.tell(evaluate(genomes))
+        if self.config.neat.no_fitness_termination and self.best_genome is not None:
+            self.reporters.found_solution(self.config, self.generation, self.best_genome)
+        return self.best_genome
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Checkpoint everything (config, genomes, species, innovations, RNG) atomically to path."""
+        from prosky.neat.checkpoint import save_checkpoint
+
+        save_checkpoint(self, path)
+
+    @classmethod
+    def restore(cls, path: str | os.PathLike[str]) -> Population:
+        """Load a checkpoint written by ``save``; continuing it equals the run that never stopped."""
+        from prosky.neat.checkpoint import load_checkpoint
+
+        return load_checkpoint(path)

@@ -1,0 +1,195 @@
+"""Config loading: the published INI unchanged, neat-python parity, broken files, overrides."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from prosky.neat import Config, ConfigError
+
+PUBLISHED = Path("/work/shared/reference/prosky-published.ini")
+XOR = Path(__file__).parent / "data" / "xor.ini"
+
+
+def _published_text() -> str:
+    return PUBLISHED.read_text()
+
+
+def _load_text(tmp_path, text: str) -> Config:
+    p = tmp_path / "broken.ini"
+    p.write_text(text)
+    return Config.from_ini(p)
+
+
+@pytest.fixture(scope="module")
+def published() -> Config:
+    return Config.from_ini(PUBLISHED)
+
+
+def test_published_file_loads_unchanged(published):
+    c = published
+    assert c.neat.pop_size == 50 and c.neat.fitness_criterion == "max"
+    assert c.neat.fitness_threshold == 495.0 and c.neat.no_fitness_termination is True
+    assert c.genome.num_inputs == 11 and c.genome.num_outputs == 32
+    assert c.genome.input_keys == [-i for i in range(1, 12)]
+    assert c.genome.output_keys == list(range(32))
+    assert c.genome.activation_options == ("identity", "relu")
+    assert c.genome.aggregation_options == ("sum",)
+    assert c.genome.feed_forward is True and c.genome.initial_connection == "full_direct"
+    assert c.species_set.compatibility_threshold == 3.0
+    assert c.stagnation.species_fitness_func == "max" and c.stagnation.max_stagnation == 1000
+    assert c.stagnation.species_elitism == 0  # neat-python default
+    assert c.reproduction.elitism == 2 and c.reproduction.survival_threshold == 0.2
+    assert c.reproduction.min_species_size == 1  # neat-python default
+
+
+@pytest.mark.parametrize("path", [PUBLISHED, XOR])
+def test_values_match_neat_python_parse(path):
+    neat = pytest.importorskip("neat")
+    theirs = neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
+                         neat.DefaultStagnation, str(path))
+    ours = Config.from_ini(path)
+    pairs = [(ours.neat, theirs), (ours.genome, theirs.genome_config),
+             (ours.species_set, theirs.species_set_config), (ours.stagnation, theirs.stagnation_config),
+             (ours.reproduction, theirs.reproduction_config)]
+    for section, other in pairs:
+        for name, value in vars(section).items():
+            if name in ("attrs", "input_key_tuple", "output_key_tuple", "connection_type",
+                        "connection_fraction", "surer", "initial_connection", "structural_mutation_surer",
+                        "single_structural_mutation"):
+                continue
+            expected = getattr(other, name)
+            if isinstance(value, tuple):
+                expected = tuple(expected)
+            if name.endswith("_default") and isinstance(expected, str):
+                assert value.lower() == expected.lower(), name
+                continue
+            assert value == expected, name
+    assert ours.genome.connection_type == theirs.genome_config.initial_connection
+    assert ours.genome.input_keys == theirs.genome_config.input_keys
+
+
+def test_omitted_single_structural_mutation_is_false_unlike_neat_python_2():
+    """neat-python 2.0.0 returns the raw default string 'false' (truthy) when the key is omitted,
+    so it silently runs single-structural-mutation mode; we read the documented default, False."""
+    neat = pytest.importorskip("neat")
+    theirs = neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
+                         neat.DefaultStagnation, str(PUBLISHED))
+    assert theirs.genome_config.single_structural_mutation == "false"  # the quirk
+    assert Config.from_ini(PUBLISHED).genome.single_structural_mutation is False
+
+
+def test_round_trip_and_neat_python_reads_our_ini(tmp_path, published):
+    again = Config.from_string(published.to_ini_string())
+    assert again == published
+    out = tmp_path / "written.ini"
+    published.save_ini(out)
+    neat = pytest.importorskip("neat")
+    theirs = neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
+                         neat.DefaultStagnation, str(out))
+    assert theirs.pop_size == 50 and theirs.genome_config.num_outputs == 32
+
+
+def _edit(text: str, key: str, line: str | None) -> str:
+    """Replace (or delete, line=None) the line that sets ``key``."""
+    pattern = re.compile(rf"^{key}\s*=.*$", re.M)
+    assert pattern.search(text), key
+    return pattern.sub("" if line is None else line, text, count=1)
+
+
+BROKEN = [
+    # (description, transform, section, key, words in the rule)
+    ("unknown genome key",
+     lambda t: t.replace("[DefaultGenome]\n", "[DefaultGenome]\nconn_add_probb = 0.1\n"),
+     "DefaultGenome", "conn_add_probb", "unknown key"),
+    ("unknown NEAT key", lambda t: t.replace("[NEAT]\n", "[NEAT]\npopsize = 3\n"),
+     "NEAT", "popsize", "unknown key"),
+    ("unknown stagnation key", lambda t: t.replace("max_stagnation", "max_stagnations"),
+     "DefaultStagnation", "max_stagnations", "unknown key"),
+    ("missing pop_size", lambda t: _edit(t, "pop_size", None), "NEAT", "pop_size", "missing required key"),
+    ("missing weight_mutate_rate", lambda t: _edit(t, "weight_mutate_rate", None),
+     "DefaultGenome", "weight_mutate_rate", "missing required key"),
+    ("missing compatibility_threshold", lambda t: _edit(t, "compatibility_threshold", None),
+     "DefaultSpeciesSet", "compatibility_threshold", "missing required key"),
+    ("pop_size not int", lambda t: _edit(t, "pop_size", "pop_size = many"), "NEAT", "pop_size", "integer"),
+    ("pop_size zero", lambda t: _edit(t, "pop_size", "pop_size = 0"), "NEAT", "pop_size", ">= 1"),
+    ("probability > 1", lambda t: _edit(t, "conn_add_prob", "conn_add_prob = 1.5"),
+     "DefaultGenome", "conn_add_prob", "[0, 1]"),
+    ("bool word", lambda t: _edit(t, "feed_forward", "feed_forward = maybe"),
+     "DefaultGenome", "feed_forward", "boolean"),
+    ("float word", lambda t: _edit(t, "bias_mutate_power", "bias_mutate_power = strong"),
+     "DefaultGenome", "bias_mutate_power", "number"),
+    ("unknown activation", lambda t: _edit(t, "activation_options", "activation_options = identity swish"),
+     "DefaultGenome", "activation_options", "registered"),
+    ("default not in options", lambda t: _edit(t, "activation_default", "activation_default = sigmoid"),
+     "DefaultGenome", "activation_default", "activation_options"),
+    ("min above max", lambda t: _edit(t, "weight_min_value", "weight_min_value = 31"),
+     "DefaultGenome", "weight_max_value", "weight_min_value"),
+    ("criterion", lambda t: _edit(t, "fitness_criterion", "fitness_criterion = best"),
+     "NEAT", "fitness_criterion", "max, min, mean"),
+    ("species fitness func", lambda t: _edit(t, "species_fitness_func", "species_fitness_func = top"),
+     "DefaultStagnation", "species_fitness_func", "must be one of"),
+    ("connectivity", lambda t: _edit(t, "initial_connection", "initial_connection = everything"),
+     "DefaultGenome", "initial_connection", "must be one of"),
+    ("partial without fraction",
+     lambda t: _edit(t, "initial_connection", "initial_connection = partial_direct"),
+     "DefaultGenome", "initial_connection", "fraction"),
+    ("survival threshold", lambda t: _edit(t, "survival_threshold", "survival_threshold = 0"),
+     "DefaultReproduction", "survival_threshold", "(0, 1]"),
+    ("duplicate key", lambda t: t.replace("[DefaultReproduction]\n", "[DefaultReproduction]\nelitism = 1\n"),
+     "DefaultReproduction", "elitism", "twice"),
+]
+
+
+@pytest.mark.parametrize("desc,transform,section,key,rule", BROKEN, ids=[b[0] for b in BROKEN])
+def test_broken_files_name_section_key_and_rule(tmp_path, desc, transform, section, key, rule):
+    with pytest.raises(ConfigError) as info:
+        _load_text(tmp_path, transform(_published_text()))
+    msg = str(info.value)
+    assert f"[{section}]" in msg and key in msg and rule in msg, msg
+    assert info.value.section == section and info.value.key == key
+
+
+def test_missing_and_unknown_sections(tmp_path):
+    text = _published_text()
+    no_stag = re.sub(r"\[DefaultStagnation\][^\[]*", "", text)
+    with pytest.raises(ConfigError, match=r"\[DefaultStagnation\]: missing required section"):
+        _load_text(tmp_path, no_stag)
+    with pytest.raises(ConfigError, match=r"\[DefaultGenomes\]: unknown section"):
+        _load_text(tmp_path, text + "\n[DefaultGenomes]\nx = 1\n")
+    with pytest.raises(FileNotFoundError):
+        Config.from_ini(tmp_path / "nope.ini")
+
+
+def test_optional_keys_take_neat_python_defaults(tmp_path):
+    text = _edit(_published_text(), "no_fitness_termination", None)
+    c = _load_text(tmp_path, text)
+    assert c.neat.no_fitness_termination is False
+    assert c.genome.single_structural_mutation is False and c.genome.surer is False
+    assert c.genome.weight_init_type == "gaussian" and c.genome.enabled_rate_to_true_add == 0.0
+
+
+def test_overrides_are_validated(published):
+    c = published.with_overrides({"NEAT": {"pop_size": 500}, "DefaultGenome": {"num_inputs": 17}})
+    assert c.neat.pop_size == 500 and c.genome.num_inputs == 17 and c.genome.input_keys[-1] == -17
+    assert published.neat.pop_size == 50  # original untouched
+    assert published.replace(neat={"pop_size": "7"}).neat.pop_size == 7
+    assert published.replace(genome={"activation_options": ["relu"], "activation_default": "relu"}
+                             ).genome.activation_options == ("relu",)
+    with pytest.raises(ConfigError, match=r"\[NEAT\] pop_size: must be >= 1"):
+        published.with_overrides({"NEAT": {"pop_size": 0}})
+    with pytest.raises(ConfigError, match=r"\[NEAT\] pop_size: must be >= max\(min_species_size, elitism\)"):
+        published.with_overrides({"NEAT": {"pop_size": 1}})
+    with pytest.raises(ConfigError, match=r"\[NEAT\] pop_size: must be an integer"):
+        published.with_overrides({"NEAT": {"pop_size": 2.5}})
+    with pytest.raises(ConfigError, match=r"\[DefaultGenome\] num_input: unknown key"):
+        published.with_overrides({"DefaultGenome": {"num_input": 3}})
+    with pytest.raises(ConfigError, match=r"\[Genome\]: unknown section"):
+        published.with_overrides({"Genome": {"num_inputs": 3}})
+    with pytest.raises(ConfigError):
+        published.replace(neet={"pop_size": 3})
+
+
+def test_config_is_frozen(published):
+    with pytest.raises(AttributeError):
+        published.neat.pop_size = 3  # type: ignore[misc]
