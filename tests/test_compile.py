@@ -1,0 +1,253 @@
+"""Compiled genomes and populations against the plain-Python reference ``activate`` (float64, 1e-6)."""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
+from prosky.neat.compile import (
+    ACTIVATION_NAMES,
+    AGGREGATION_NAMES,
+    compile_genome,
+    compile_population,
+    required_graph,
+)
+from prosky.neat.compile_population import PopulationModule, plan_genome, population_forward
+from prosky.neat.config import Config
+from prosky.neat.feedforward import activate
+from prosky.neat.genes import ConnectionGene, NodeGene
+from prosky.neat.genome import Genome
+from prosky.neat.mutation import mutate
+from prosky.neat.population import Population
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.*is deprecated:DeprecationWarning")
+PUBLISHED = REPO / "prosky" / "data" / "prosky-published.ini"
+F64 = torch.float64
+
+
+def make_config(activations=ACTIVATION_NAMES, aggregations=AGGREGATION_NAMES, n_in=4, n_out=3) -> Config:
+    """The published config, small, with the given options drawn at random and mutated often."""
+    return Config.from_ini(PUBLISHED).replace(genome={
+        "num_inputs": n_in, "num_outputs": n_out, "activation_options": tuple(activations),
+        "activation_default": "random", "activation_mutate_rate": 0.5,
+        "aggregation_options": tuple(aggregations), "aggregation_default": "random",
+        "aggregation_mutate_rate": 0.5, "node_add_prob": 0.5, "conn_add_prob": 0.7,
+        "node_delete_prob": 0.1, "conn_delete_prob": 0.3, "enabled_mutate_rate": 0.2,
+        "response_mutate_rate": 0.5, "response_mutate_power": 0.5})
+
+
+def random_genomes(config: Config, n: int, seed: int, max_mutations: int = 12) -> list[Genome]:
+    """Real engine genomes, each mutated a random number of times (hidden, disabled, dangling genes)."""
+    pop = Population(config.replace(neat={"pop_size": n}), seed=seed)
+    rng = random.Random(seed)
+    genomes = pop.ask()
+    for g in genomes:
+        for _ in range(rng.randrange(max_mutations + 1)):
+            mutate(g, config.genome, pop.innovation, rng)
+    return genomes
+
+
+def edge_case_genome(act: str = "sigmoid", agg: str = "sum") -> Genome:
+    """Output 0 without inputs, a bias neuron, disabled and dangling genes (4 inputs, 3 outputs)."""
+    g = Genome(0)
+    for k in (0, 1, 2, 10, 11, 12, 13, 14):
+        g.nodes[k] = NodeGene(k, bias=0.1 * k - 0.4, response=1.0 + 0.1 * k, activation=act, aggregation=agg)
+    conns = [((-1, 10), 0.7, True), ((11, 10), -1.3, True), ((10, 1), 0.9, True), ((-2, 1), 2.0, False),
+             ((-3, 12), 1.1, True), ((12, 14), 0.5, True), ((-4, 13), 0.3, True), ((13, 2), 1.7, False),
+             ((-4, 2), -0.6, True), ((-1, 2), 1.2, True), ((10, 2), 0.4, True)]
+    for i, (key, w, on) in enumerate(conns):
+        g.connections[key] = ConnectionGene(key, w, on, i + 1)
+    return g
+
+
+def reference(genome: Genome, config: Config, x: torch.Tensor) -> torch.Tensor | None:
+    """activate() row by row [B, n_out]; None when the reference overflows or gives NaN."""
+    try:
+        out = torch.tensor([activate(genome, config, row.tolist()) for row in x], dtype=F64)
+    except (OverflowError, ValueError):
+        return None
+    return None if out.isnan().any() or out.isinf().any() else out
+
+
+def close(a: torch.Tensor, b: torch.Tensor) -> None:
+    """Agreement to 1e-6 (relative for large values)."""
+    torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-6)
+
+
+def test_registries_match_neat_python_names():
+    assert set(ACTIVATION_NAMES) == set(ACTIVATIONS) and set(AGGREGATION_NAMES) == set(AGGREGATIONS)
+
+
+def test_every_activation_and_aggregation_matches_reference():
+    config = make_config(n_in=4, n_out=len(AGGREGATION_NAMES))
+    ramp = torch.linspace(-2, 2, 41, dtype=F64)[:, None] * torch.tensor([1.0, -0.5, 0.3, 0.7], dtype=F64)
+    x = torch.cat([ramp, torch.zeros(1, 4, dtype=F64)])  # [42, n_in], kinks and zeros included
+    for act in ACTIVATION_NAMES:
+        g, inn = Genome(0), iter(range(1, 100))
+        for o, agg in enumerate(AGGREGATION_NAMES):
+            h = 100 + o
+            g.nodes[o] = NodeGene(o, 0.2, 0.9, act, agg)
+            g.nodes[h] = NodeGene(h, -0.1, 1.1, act, agg)
+            for i, w in zip((-1, -2, -3), (0.8, -0.6, 1.3), strict=True):
+                g.connections[(i, h)] = ConnectionGene((i, h), w, True, next(inn))
+                g.connections[(i, o)] = ConnectionGene((i, o), -w / 2, True, next(inn))
+            g.connections[(h, o)] = ConnectionGene((h, o), 0.7, True, next(inn))
+        ref = reference(g, config, x)
+        assert ref is not None, act
+        close(compile_genome(g, config, dtype=F64)(x), ref)
+        pop = compile_population([g, g], config, dtype=F64)
+        close(pop(x[None].expand(2, -1, -1))[0], ref)
+
+
+def test_edge_cases_prune_and_match():
+    config = make_config()
+    g = edge_case_genome()
+    assert set(required_graph(g, config)) == {-1, -4, 0, 1, 2, 10, 11}  # -2, -3, 12, 13, 14 drop out
+    x = torch.randn(16, 4, dtype=F64)
+    for agg in AGGREGATION_NAMES:
+        g = edge_case_genome("tanh", agg)
+        close(compile_genome(g, config, dtype=F64)(x), reference(g, config, x))
+
+
+@pytest.mark.parametrize("options", [(ACTIVATION_NAMES, AGGREGATION_NAMES), (ACTIVATION_NAMES, ("sum",)),
+                                     (("identity", "relu"), ("sum",))])
+def test_random_genomes_match_reference(options):
+    config = make_config(*options)
+    genomes = random_genomes(config, 60, seed=len(options[0]) + len(options[1]))
+    genomes.append(edge_case_genome(options[0][-1], options[1][0]))
+    x = torch.rand(8, 4, dtype=F64) * 2 - 1  # [B, n_in]
+    pop = compile_population(genomes, config, dtype=F64)
+    out = pop(x.expand(len(genomes), -1, -1))  # [P, B, n_out]
+    checked = 0
+    for i, g in enumerate(genomes):
+        ref = reference(g, config, x)
+        if ref is None:
+            continue
+        checked += 1
+        close(compile_genome(g, config, dtype=F64)(x), ref)
+        close(out[i], ref)
+    assert checked >= 50
+    assert any(len(g.nodes) > 3 for g in genomes) and any(not c.enabled for g in genomes
+                                                          for c in g.connections.values())
+
+
+def test_population_equals_per_genome_modules_and_input_forms():
+    config = make_config()
+    genomes = random_genomes(config, 20, seed=3)
+    pop = compile_population(genomes, config, dtype=F64)
+    obs = torch.rand(20, 3, 4, dtype=F64)  # [P, E, n_in]
+    out = pop(obs)
+    assert out.shape == (20, 3, 3)
+    torch.testing.assert_close(pop(obs.reshape(60, 4)), out, rtol=0, atol=0)  # [P * E, n_in] form
+    for i, g in enumerate(genomes):
+        torch.testing.assert_close(out[i], compile_genome(g, config, dtype=F64)(obs[i]), equal_nan=True)
+
+
+def test_dtype_follows_to():
+    config = make_config(("identity", "relu"), ("sum",))
+    genomes = random_genomes(config, 5, seed=4)
+    pop = compile_population(genomes, config).to(F64)
+    assert pop(torch.rand(5, 1, 4, dtype=F64)).dtype == F64
+    net = compile_genome(genomes[0], config).to(F64)
+    assert net(torch.rand(2, 4, dtype=F64)).dtype == F64
+
+
+@pytest.mark.parametrize("options", [(("identity", "relu"), ("sum",)), (ACTIVATION_NAMES, AGGREGATION_NAMES)])
+def test_capacity_growth_and_in_place_reload(options):
+    config = make_config(*options)
+    small = random_genomes(config, 6, seed=5, max_mutations=0)
+    pop = PopulationModule(small, config, min_hidden=1, min_fan_in=1, min_depth=1, dtype=F64)
+    caps = pop.capacities
+    assert caps == {"population": 6, "nodes": 3 + 1, "hidden": 1, "fan_in": caps["fan_in"], "depth": 1}
+    params = pop.params()
+    small2 = random_genomes(config, 6, seed=6, max_mutations=0)
+    assert pop.load(small2) is False and pop.params().bias is params.bias  # same tensors, new values
+    x = torch.rand(6, 2, 4, dtype=F64)
+    for i, g in enumerate(small2):
+        close(pop(x)[i], reference(g, config, x[i]))
+    big = random_genomes(config, 6, seed=7, max_mutations=25)
+    assert pop.load(big) is True
+    grown = pop.capacities
+    plans = [plan_genome(g, config.genome.input_keys, config.genome.output_keys) for g in big]
+    assert grown["hidden"] >= max(len(p.hidden) for p in plans) > 1
+    assert grown["depth"] >= max(p.depth for p in plans) > 1
+    out = pop(x)
+    for i, g in enumerate(big):
+        ref = reference(g, config, x[i])
+        if ref is not None:
+            close(out[i], ref)
+    assert pop.load(small) is False and pop.capacities == grown  # capacities never shrink
+    for i, g in enumerate(small):
+        close(pop(x)[i], reference(g, config, x[i]))
+
+
+def test_torch_compile_fullgraph_without_recompiles():
+    config = make_config(("identity", "relu"), ("sum",), n_in=11, n_out=32)
+    pop = compile_population(random_genomes(config, 10, seed=8), config)
+    fn = torch.compile(population_forward, fullgraph=True, dynamic=False)
+    obs = torch.rand(10, 2, 11)
+    spec = pop.spec
+    torch.testing.assert_close(fn(obs, pop.params(), spec), pop(obs))
+    genomes = random_genomes(config, 10, seed=9, max_mutations=2)
+    assert pop.load(genomes) is False
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        torch.testing.assert_close(fn(obs, pop.params(), spec), pop(obs))
+    ref = torch.stack([compile_genome(g, config)(obs[i]) for i, g in enumerate(genomes)])
+    torch.testing.assert_close(fn(obs, pop.params(), spec), ref, rtol=1e-5, atol=1e-5)
+
+
+def test_general_path_compiles_fullgraph():
+    config = make_config()
+    pop = compile_population(random_genomes(config, 6, seed=10), config, dtype=F64)
+    obs = torch.rand(6, 2, 4, dtype=F64)
+    fn = torch.compile(population_forward, fullgraph=True, dynamic=False, backend="aot_eager")
+    torch.testing.assert_close(fn(obs, pop.params(), pop.spec), pop(obs), equal_nan=True)
+
+
+def test_cycle_is_rejected():
+    config = make_config()
+    g = edge_case_genome()
+    g.connections[(1, 11)] = ConnectionGene((1, 11), 1.0, True, 99)  # 11 -> 10 -> 1 -> 11
+    with pytest.raises(ValueError, match="cycle"):
+        compile_genome(g, config)
+    with pytest.raises(ValueError, match="cycle"):
+        compile_population([g], config)
+
+
+@pytest.mark.parametrize("mode", ["script", "trace"])
+def test_torchscript_round_trip_without_prosky(tmp_path, mode):
+    config = make_config()
+    genomes = [g for g in random_genomes(config, 12, seed=11) if len(g.nodes) > 3]
+    genome = genomes[0]
+    net = compile_genome(genome, config, dtype=F64)
+    x = torch.rand(5, 4, dtype=F64)
+    exported = torch.jit.script(net) if mode == "script" else torch.jit.trace(net, x)
+    path = tmp_path / "net.pt"
+    torch.jit.save(exported, str(path))
+    loaded = torch.jit.load(str(path))
+    torch.testing.assert_close(loaded(x), net(x), rtol=0, atol=0)
+    torch.save(x, tmp_path / "x.pt")
+    code = ("import sys; sys.modules['prosky'] = None; "
+            f"sys.path = [p for p in sys.path if p not in ('', {str(REPO)!r})]; import torch; "
+            "m = torch.jit.load('net.pt'); torch.save(m(torch.load('x.pt')), 'y.pt'); "
+            "assert 'prosky' not in [k.split('.')[0] for k, v in sys.modules.items() if v is not None]")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True, timeout=120)
+    torch.testing.assert_close(torch.load(tmp_path / "y.pt"), net(x), rtol=0, atol=0)
+
+
+def test_unknown_activation_is_rejected():
+    config = make_config(("identity", "relu"), ("sum",))
+    g = edge_case_genome("sigmoid", "sum")  # sigmoid is not among this config's options
+    with pytest.raises(ValueError, match="options"):
+        compile_population([g], config)
+    assert math.isfinite(float(compile_genome(g, config)(torch.zeros(1, 4)).sum()))
