@@ -1,0 +1,251 @@
+"""The `prosky` command: train, evaluate and benchmark from the shell."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+#: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
+FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
+                 "scenario": "--scenario", "num_users": "--num-users"}
+
+
+class CliError(Exception):
+    """A bad argument: printed as 'prosky: error: ...' with exit status 2."""
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float."""
+    try:
+        v = float(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from e
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from e
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        v = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from e
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _common(p: argparse.ArgumentParser, scenario_default: str | None = "reference_code") -> None:
+    p.add_argument("--scenario", default=scenario_default,
+                   help="preset name: reference_code, paper or random_layout")
+    p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
+    p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
+    p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
+    p.add_argument("--layout-seed", type=int, default=0, help="layout seed (random_layout only)")
+    p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="torch intra-op threads (1 is fastest for the small per-step ops here)")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse tree of every subcommand."""
+    parser = argparse.ArgumentParser(prog="prosky", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="train a policy").add_subparsers(dest="algo", required=True)
+    neat = train.add_parser("neat", help="evolve ProSky networks with NEAT")
+    _common(neat)
+    neat.add_argument("--generations", type=nonneg_int, default=1000)
+    neat.add_argument("--pop-size", type=positive_int, default=None, help="default: the config's pop_size")
+    neat.add_argument("--seed", type=int, default=0)
+    neat.add_argument("--seeds", type=positive_int, default=1,
+                      help="K independent populations (seeds seed..seed+K-1) in one batched evaluation")
+    neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
+    neat.add_argument("--envs-per-genome", type=positive_int, default=1)
+    neat.add_argument("--logdir", default=None, help="default runs/<scenario>__neat__<seed>__<time>")
+    neat.add_argument("--checkpoint-every", type=nonneg_int, default=100, help="0: only at the end")
+    neat.add_argument("--resume", default=None, help="a checkpoint file written by an earlier run")
+    neat.add_argument("--compile", choices=("auto", "on", "off"), default="auto",
+                      help="torch.compile the fused evaluation (auto: on for CPU and CUDA)")
+    neat.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+
+    ev = sub.add_parser("evaluate", help="evaluate a baseline, the oracle or a champion")
+    evs = ev.add_subparsers(dest="what", required=True)
+    for name, text in (("soa", "the model-based baseline"),
+                       ("oracle", "the exact optimum and episode bound")):
+        _common(evs.add_parser(name, help=text))
+    model = evs.add_parser("model", help="run a champion TorchScript file for one episode")
+    model.add_argument("champion", help="CHAMPION.pt written by prosky train")
+    _common(model, scenario_default=None)
+    model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
+
+    bench = sub.add_parser("bench", help="quick env and population-forward throughput")
+    bench.add_argument("--num-envs", type=positive_int, nargs="+", default=[50, 500, 5000])
+    bench.add_argument("--steps", type=positive_int, default=100)
+    bench.add_argument("--device", default="cpu")
+    bench.add_argument("--threads", type=positive_int, default=1)
+    bench.add_argument("--json", action="store_true")
+    return parser
+
+
+def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=None):
+    """The Scenario named by --scenario (or `base`) with --power-dbm / --rmin applied."""
+    from .sim import presets
+
+    overrides = {}
+    if args.power_dbm is not None:
+        overrides["power_dbm"] = args.power_dbm
+    if args.rmin is not None:
+        overrides["rmin"] = args.rmin
+    try:
+        if base is not None:
+            return base.replace(**overrides)
+        name = name or args.scenario
+        if name == "random_layout":
+            return presets.random_layout(seed=args.layout_seed, num_users=args.num_users or 4, **overrides)
+        if args.num_users is not None:
+            raise CliError("argument --num-users: only the random_layout scenario takes it")
+        if name not in presets.PRESETS:
+            known = sorted(presets.PRESETS)
+            raise CliError(f"argument --scenario: unknown scenario {name!r}; known: {known}")
+        return presets.get(name, **overrides)
+    except ValueError as e:
+        raise CliError(_name_option(str(e))) from e
+
+
+def _name_option(msg: str) -> str:
+    field = msg.split(":", 1)[0].strip()
+    opt = FIELD_OPTIONS.get(field)
+    return f"argument {opt}: {msg}" if opt else msg
+
+
+def _device(text: str):
+    import torch
+
+    try:
+        dev = torch.device(text)
+    except RuntimeError as e:
+        raise CliError(f"argument --device: {e}") from e
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise CliError("argument --device: CUDA is not available on this machine")
+    return dev
+
+
+def cmd_evaluate(args: argparse.Namespace) -> dict:
+    """`prosky evaluate soa|oracle|model`."""
+    t0 = time.perf_counter()
+    if args.what == "model":
+        from .train.evaluate import evaluate_champion
+
+        try:
+            out = evaluate_champion(args.champion, args.scenario, args.power_dbm, args.rmin,
+                                    device=_device(args.device), trace=args.trace)
+        except (FileNotFoundError, ValueError) as e:
+            raise CliError(f"argument champion: {e}") from e
+    else:
+        scn = scenario_from_args(args)
+        if args.what == "soa":
+            from .baselines.soa import soa
+
+            out = soa(scn)
+        else:
+            from .baselines.oracle import evaluate as evaluate_oracle
+
+            out = evaluate_oracle(scn)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> dict:
+    """`prosky train neat`."""
+    from .train.run_neat import train_neat_from_args
+
+    try:
+        return train_neat_from_args(args, scenario_from_args, _device(args.device))
+    except (FileNotFoundError, ValueError) as e:
+        raise CliError(str(e)) from e
+
+
+def cmd_bench(args: argparse.Namespace) -> dict:
+    """`prosky bench`: env-steps/s of random actions at a few batch sizes."""
+    import torch
+
+    from .sim import UavNomaEnv, presets
+
+    dev = _device(args.device)
+    scn = presets.reference_code()
+    rows = []
+    for b in args.num_envs:
+        env = UavNomaEnv(scn, num_envs=b, device=dev, seed=0)
+        env.reset()
+        acts = torch.randint(0, env.num_actions, (args.steps, b), device=dev)
+        env.step(acts[0])
+        t0 = time.perf_counter()
+        for t in range(1, args.steps):
+            env.step(acts[t])
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
+        dt = time.perf_counter() - t0
+        rows.append({"num_envs": b, "env_steps_per_s": b * (args.steps - 1) / dt})
+    return {"bench": rows, "threads": torch.get_num_threads()}
+
+
+def _print_human(out: dict) -> None:
+    for k, v in out.items():
+        if isinstance(v, float):
+            print(f"{k}: {v:.6g}")
+        elif isinstance(v, list) and v and isinstance(v[0], dict):
+            print(f"{k}:")
+            for row in v:
+                print("  " + ", ".join(f"{a}={b:.6g}" if isinstance(b, float) else f"{a}={b}"
+                                       for a, b in row.items()))
+        else:
+            print(f"{k}: {v}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `prosky` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(args.threads)
+    handlers = {"evaluate": cmd_evaluate, "train": cmd_train, "bench": cmd_bench}
+    try:
+        out = handlers[args.command](args)
+    except CliError as e:
+        parser.exit(2, f"prosky: error: {e}\n")
+    if args.json:
+        print(json.dumps(out, default=_json_default))
+    else:
+        _print_human(out)
+    return 0
+
+
+def _json_default(o):
+    if isinstance(o, Path):
+        return str(o)
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    raise TypeError(f"not JSON-able: {type(o)}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Champions as TorchScript files with their scenario and observation spec, and a topology picture."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import torch
+
+from ..atomic import write_atomic
+from ..sim import Scenario
+from ..sim.actions import action_table
+from ..sim.observation import describe, obs_dim
+
+META_FILE = "prosky.json"
+
+
+def champion_meta(scenario: Scenario, **extra) -> dict:
+    """What a champion file stores beside the network: scenario, observation spec, action table."""
+    return {
+        "format": "prosky-champion/1",
+        "scenario": scenario.to_dict(),
+        "observation": {"layout": scenario.observation, "dim": obs_dim(scenario),
+                        "names": describe(scenario)},
+        "actions": {
+            "n_actions": scenario.num_actions,
+            "columns": ["dx", "dy", "dh"] + [f"dshare{k}" for k in range(scenario.num_pairs)],
+            "table": action_table(scenario.num_pairs, torch.int64).tolist(),
+            "policy": "argmax of the module's output scores",
+        },
+        **extra,
+    }
+
+
+def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
+    """Script `module` (obs [B, obs_dim] -> scores [B, n_actions]) and save it with `prosky.json`."""
+    with warnings.catch_warnings():  # TorchScript is deprecated upstream but is the portable format asked for
+        warnings.simplefilter("ignore", DeprecationWarning)
+        scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
+    blob = json.dumps(meta, indent=1)
+    return write_atomic(path, lambda p: torch.jit.save(scripted, str(p), _extra_files={META_FILE: blob}))
+
+
+def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.jit.ScriptModule, dict]:
+    """Load a champion file: (module, metadata)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"champion: no file at {path}")
+    extra = {META_FILE: ""}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            module = torch.jit.load(str(path), map_location=map_location, _extra_files=extra)
+    except RuntimeError as e:
+        raise ValueError(f"champion: {path} is not a TorchScript file ({e.__class__.__name__})") from e
+    if not extra[META_FILE]:
+        raise ValueError(f"champion: {path} has no {META_FILE}; not a prosky champion")
+    return module, json.loads(extra[META_FILE])
+
+
+def draw_topology(genome, config, path: str | Path, title: str = "") -> Path:
+    """PNG of the genome's enabled network: inputs left, outputs right, hidden nodes by depth."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import networkx as nx
+
+    g = nx.DiGraph()
+    ins, outs = list(config.genome.input_keys), list(config.genome.output_keys)
+    g.add_nodes_from(ins + outs)
+    for (a, b), c in genome.connections.items():
+        if c.enabled:
+            g.add_edge(a, b, weight=c.weight)
+    depth = {}
+    for layer, nodes in enumerate(nx.topological_generations(g)):
+        for n in nodes:
+            depth[n] = layer
+    last = max(depth.values(), default=1) + 1
+    for n in outs:
+        depth[n] = last
+    for n in ins:
+        depth[n] = 0
+    pos = {}
+    for layer in range(last + 1):
+        col = sorted(n for n in g.nodes if depth.get(n, 1) == layer)
+        for i, n in enumerate(col):
+            pos[n] = (layer, -(i - (len(col) - 1) / 2))
+    colors = ["#6baed6" if n in ins else "#fd8d3c" if n in outs else "#74c476" for n in g.nodes]
+    widths = [0.3 + min(abs(d["weight"]), 3.0) for _, _, d in g.edges(data=True)]
+    edge_colors = ["#2c7fb8" if d["weight"] >= 0 else "#de2d26" for _, _, d in g.edges(data=True)]
+    fig, ax = plt.subplots(figsize=(8, max(4, 0.25 * len(outs))))
+    nx.draw_networkx(g, pos, ax=ax, node_color=colors, node_size=120, font_size=5, width=widths,
+                     edge_color=edge_colors, arrowsize=5)
+    ax.set_title(title or f"champion: {len(genome.nodes)} nodes, {g.number_of_edges()} enabled connections")
+    ax.axis("off")
+
+    def write(p: Path) -> None:
+        fig.savefig(p, dpi=130, format="png", bbox_inches="tight")
+
+    try:
+        return write_atomic(path, write)
+    finally:
+        plt.close(fig)

@@ -1,0 +1,50 @@
+"""Run a saved champion for one episode and report the DESIGN.md metrics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from ..atomic import write_text_atomic
+from ..sim import Scenario, UavNomaEnv, presets, rollout
+from ..sim.observation import obs_dim
+from .champion import load_champion
+
+
+def champion_policy(module: torch.nn.Module):
+    """policy(obs, t) -> argmax action of a module mapping obs [B, obs_dim] to scores [B, n_actions]."""
+
+    def policy(obs: torch.Tensor, t: int) -> torch.Tensor:
+        return module(obs).argmax(dim=-1)
+
+    return policy
+
+
+def evaluate_champion(path: str | Path, scenario: str | None = None, power_dbm: float | None = None,
+                      rmin: float | None = None, device: torch.device | str = "cpu",
+                      trace: str | Path | None = None) -> dict:
+    """One greedy episode of the champion at `path` on its stored scenario (or the named preset),
+    with optional power / rmin overrides; returns sum rate, SE, EE, per-user rates and env_steps."""
+    module, meta = load_champion(path, map_location=str(device))
+    scn = Scenario.from_dict(meta["scenario"])
+    overrides = {k: v for k, v in (("power_dbm", power_dbm), ("rmin", rmin)) if v is not None}
+    scn = presets.get(scenario, **overrides) if scenario else scn.replace(**overrides)
+    if obs_dim(scn) != meta["observation"]["dim"] or scn.num_actions != meta["actions"]["n_actions"]:
+        raise ValueError(
+            f"scenario {scn.name!r} has obs_dim {obs_dim(scn)} / {scn.num_actions} actions but the champion "
+            f"expects {meta['observation']['dim']} / {meta['actions']['n_actions']}")
+    module = module.to(dtype=torch.float32)
+    env = UavNomaEnv(scn, num_envs=1, device=device, dtype=torch.float32, seed=0)
+    with torch.no_grad():
+        res = rollout(env, champion_policy(module), record=trace is not None)
+    out = res.summary(0)
+    out.update({"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin,
+                "env_steps": scn.num_steps, "champion": str(path)})
+    if trace is not None:
+        data = {"scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
+                "se": res.se_trace[:, 0].tolist(), **out}
+        write_text_atomic(trace, json.dumps(data))
+        out["trace"] = str(trace)
+    return out

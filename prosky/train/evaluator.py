@@ -1,0 +1,82 @@
+"""Fitness of a whole population in one batched rollout: population forward + env step per step."""
+
+from __future__ import annotations
+
+import torch
+
+from ..neat.compile_population import PopulationModule, population_forward
+from ..sim import UavNomaEnv
+
+
+class PopulationEvaluator:
+    """Evaluates N genomes x E envs each in `env` (which holds N * E envs, genome-major).
+
+    One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
+    (and any compiled graph) survive. With `compile=True` (and LoS always) `chunk` steps of
+    forward -> argmax -> env physics run inside one `torch.compile`d call.
+    """
+
+    def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
+                 compile: bool = False, chunk: int = 10) -> None:
+        if env.num_envs != n_genomes * envs_per_genome:
+            raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
+        T = env.scenario.num_steps
+        self.chunk = next(c for c in range(min(chunk, T), 0, -1) if T % c == 0)  # divides num_steps
+        self.env, self.config = env, config
+        self.n, self.e = n_genomes, envs_per_genome
+        self.compile = compile and env.scenario.los_model == "always"
+        self.net: PopulationModule | None = None
+        self._fused = None
+        self._fused_spec = None
+
+    def _load(self, genomes: list) -> PopulationModule:
+        if self.net is None:
+            self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device)
+        else:
+            self.net.load(genomes)
+        return self.net
+
+    @torch.no_grad()
+    def evaluate(self, genomes: list) -> tuple[torch.Tensor, torch.Tensor]:
+        """(fitness [N], mean summed SE per step [N]) of `genomes`: one episode each, averaged over E."""
+        if len(genomes) != self.n:
+            raise ValueError(f"genomes: expected {self.n}, got {len(genomes)}")
+        env, n, e, T = self.env, self.n, self.e, self.env.scenario.num_steps
+        net = self._load(genomes)
+        obs, _ = env.reset()
+        total_r = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
+        total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
+        if self.compile:
+            step, state, alpha = env.functional()
+            fused = self._fused_rollout(step, net)
+            params = net.params()
+            for _ in range(T // self.chunk):
+                state, alpha, obs, total_r, total_se = fused(state, alpha, obs, total_r, total_se, params)
+        else:
+            params, spec = net.params(), net.spec
+            for _ in range(T):
+                scores = population_forward(obs, params, spec)  # [N, E, n_out]
+                obs, r, _, _, info = env.step(scores.argmax(-1).view(-1))
+                total_r += r
+                total_se += info["se"].sum(-1)
+        return (total_r / T).view(n, e).mean(1), (total_se / T).view(n, e).mean(1)
+
+    def _fused_rollout(self, step, net: PopulationModule):
+        """The compiled `chunk`-step function for the net's current spec (rebuilt only when it changes)."""
+        spec = net.spec
+        if self._fused is not None and self._fused_spec == spec:
+            return self._fused
+        n, e, chunk = self.n, self.e, self.chunk
+
+        def rollout_chunk(state, alpha, obs, total_r, total_se, params):
+            for _ in range(chunk):
+                scores = population_forward(obs, params, spec)  # [N, E, n_out]
+                out = step(state, alpha, scores.argmax(-1).view(n * e))
+                state, alpha, obs = out.state, out.alpha, out.obs
+                total_r = total_r + out.reward
+                total_se = total_se + out.se.sum(-1)
+            return state, alpha, obs, total_r, total_se
+
+        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False)
+        self._fused_spec = spec
+        return self._fused

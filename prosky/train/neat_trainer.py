@@ -1,0 +1,149 @@
+"""ProSky training: K NEAT populations x P genomes x E envs evaluated in one batched env."""
+
+from __future__ import annotations
+
+import pickle
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from ..atomic import write_atomic
+from ..neat import Config, Population
+from ..sim import Scenario, UavNomaEnv
+from ..sim.metrics import energy_efficiency, sum_rate_gbps
+from ..sim.observation import obs_dim
+from .evaluator import PopulationEvaluator
+from .reporting import TrainingReporter
+
+PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
+
+
+def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size: int | None = None) -> Config:
+    """The NEAT config (default: the published INI) sized to the scenario's inputs and actions."""
+    config = Config.from_ini(ini or PUBLISHED_INI)
+    overrides: dict = {}
+    if config.genome.num_inputs != obs_dim(scenario) or config.genome.num_outputs != scenario.num_actions:
+        overrides["DefaultGenome"] = {"num_inputs": obs_dim(scenario), "num_outputs": scenario.num_actions}
+    if pop_size is not None:
+        overrides["NEAT"] = {"pop_size": pop_size}
+    return config.with_overrides(overrides) if overrides else config
+
+
+@dataclass
+class GenerationStats:
+    """What one generation measured, per population."""
+
+    best_fitness: list[float]
+    mean_fitness: list[float]
+    best_sum_rate_gbps: list[float]
+
+
+class NeatTrainer:
+    """Evolves `len(seeds)` independent populations on one scenario, all genomes in one batched env.
+
+    Each generation: every population's `ask()`, one compiled population forward per step for all
+    K * P genomes x E envs, `num_steps` env steps, fitness = the mean per-step reward averaged over the
+    genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md.
+    """
+
+    def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
+                 device: str | torch.device = "cpu", compile: bool = False, bound_gbps: float | None = None,
+                 reporters: list[TrainingReporter] | None = None) -> None:
+        self.scenario, self.config, self.seeds = scenario, config, list(seeds)
+        self.envs_per_genome = envs_per_genome
+        self.populations = [Population(config, seed=s) for s in self.seeds]
+        self.pop_size = config.neat.pop_size
+        n_genomes = self.pop_size * len(self.seeds)
+        self.env = UavNomaEnv(scenario, num_envs=n_genomes * envs_per_genome, device=device,
+                              seed=self.seeds[0])
+        self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile)
+        self.bound_gbps = bound_gbps
+        self.reporters = list(reporters or [])
+        self.env_steps = 0
+        self.history: list[dict] = []
+
+    @property
+    def generation(self) -> int:
+        """Generations completed (the same for every population)."""
+        return self.populations[0].generation
+
+    def step(self) -> dict:
+        """Evaluate and reproduce one generation; returns its metrics."""
+        t0 = time.perf_counter()
+        per_pop = [pop.ask() for pop in self.populations]
+        genomes = [g for gs in per_pop for g in gs]
+        fitness, mean_se = self.evaluator.evaluate(genomes)  # [K * P], [K * P] summed SE per step
+        fitness_l = fitness.tolist()
+        P = self.pop_size
+        rates = sum_rate_gbps(mean_se, self.scenario).tolist()
+        best_rate = []
+        for k, pop in enumerate(self.populations):
+            f = fitness_l[k * P : (k + 1) * P]
+            r = rates[k * P : (k + 1) * P]
+            best_rate.append(r[max(range(P), key=f.__getitem__)])
+            pop.tell(f)
+        dt = time.perf_counter() - t0
+        steps = self.env.num_envs * self.scenario.num_steps
+        self.env_steps += steps
+        metrics = self._metrics(fitness_l, best_rate, genomes, steps / dt)
+        self.history.append(metrics)
+        for r in self.reporters:
+            r.on_metrics(self.generation, metrics)
+        return metrics
+
+    def _metrics(self, fitness: list[float], best_rate: list[float], genomes: list, sps: float) -> dict:
+        """Tagged scalars; with K > 1 populations the mean over populations."""
+        P, K = self.pop_size, len(self.populations)
+        best = [max(fitness[k * P : (k + 1) * P]) for k in range(K)]
+        rate = sum(best_rate) / K
+        enabled = [sum(c.enabled for c in g.connections.values()) for g in genomes]
+        m = {
+            "charts/best_fitness": sum(best) / K,
+            "charts/mean_fitness": sum(fitness) / len(fitness),
+            "charts/sum_rate_gbps": rate,
+            "charts/ee_gbit_per_joule": energy_efficiency(rate, self.scenario),
+            "charts/SPS": sps,
+            "neat/species": sum(len(p.species.species) for p in self.populations) / K,
+            "neat/mean_nodes": sum(len(g.nodes) for g in genomes) / len(genomes),
+            "neat/mean_connections": sum(enabled) / len(enabled),
+        }
+        if self.bound_gbps:
+            m["charts/fraction_of_bound"] = rate / self.bound_gbps
+        return m
+
+    def run(self, generations: int, checkpoint_every: int = 0,
+            checkpoint_path: str | Path | None = None) -> None:
+        """Run until `generations` generations have completed in total (resumed runs included)."""
+        while self.generation < generations:
+            self.step()
+            if checkpoint_path and checkpoint_every and self.generation % checkpoint_every == 0:
+                self.save(checkpoint_path)
+        if checkpoint_path:
+            self.save(checkpoint_path)
+
+    def champions(self) -> list:
+        """Best genome ever seen by each population."""
+        return [p.best_genome for p in self.populations]
+
+    # ---- checkpoints -----------------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Atomically write the populations (with RNG state), env seed and history."""
+        state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
+                 "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
+                 "history": self.history, "env_rng": self.env.generator.get_state(),
+                 "populations": self.populations}
+        return write_atomic(path, lambda p: p.write_bytes(pickle.dumps(state)))
+
+    def load_state(self, path: str | Path) -> None:
+        """Continue from a checkpoint written by `save` (scenario and seeds must match)."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"--resume: no checkpoint at {path}")
+        state = pickle.loads(path.read_bytes())
+        if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds:
+            raise ValueError("--resume: the checkpoint's scenario or seeds differ from this run's")
+        self.populations = state["populations"]
+        self.env.generator.set_state(state["env_rng"])
+        self.env_steps, self.history = state["env_steps"], state["history"]

@@ -1,0 +1,98 @@
+"""`prosky train neat`: build the run from CLI arguments, train, save champions and logs."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import torch
+
+from ..neat.compile import compile_genome
+from ..sim import UavNomaEnv, rollout
+from .champion import champion_meta, draw_topology, save_module
+from .evaluate import champion_policy
+from .neat_trainer import NeatTrainer, neat_config_for
+from .reporting import ProgressReporter, TensorBoardReporter
+
+
+class ChampionHead(torch.nn.Module):
+    """obs [B, obs_dim] -> action scores [B, n_actions]: the compiled champion, scriptable."""
+
+    def __init__(self, net: torch.nn.Module) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
+
+
+def default_logdir(scenario_name: str, algo: str, seed: int) -> Path:
+    """runs/<scenario>__<algo>__<seed>__<time>."""
+    return Path("runs") / f"{scenario_name}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def champion_episode(genome, config, scenario, device) -> dict:
+    """One greedy episode of the compiled champion in a single env (float32, as exported)."""
+    env = UavNomaEnv(scenario, num_envs=1, device=device, seed=0)
+    net = compile_genome(genome, config).to(device=device, dtype=torch.float32)
+    return rollout(env, champion_policy(net)).summary(0)
+
+
+def episode_bound(scenario) -> float | None:
+    """The oracle's episode upper bound in Gbit/s (None when rmin is infeasible)."""
+    from ..baselines.oracle import episode_upper_bound
+
+    return episode_upper_bound(scenario).get("episode_upper_bound_gbps")
+
+
+def train_neat_from_args(args, scenario_from_args, device) -> dict:
+    """Run `prosky train neat` from parsed arguments; returns the JSON summary of DESIGN.md."""
+    t0 = time.perf_counter()
+    scn = scenario_from_args(args)
+    config = neat_config_for(scn, args.config, args.pop_size)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
+    logdir.mkdir(parents=True, exist_ok=True)
+    bound = episode_bound(scn)
+    tb = TensorBoardReporter(logdir)
+    reporters = [tb, ProgressReporter("neat", disable=args.no_progress)]
+    use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
+    trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
+                          bound_gbps=bound, reporters=reporters)
+    if args.resume:
+        trainer.load_state(args.resume)
+    hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
+               "generations": args.generations, "pop_size": config.neat.pop_size,
+               "envs_per_genome": args.envs_per_genome, "config": str(args.config or "published"),
+               "device": str(device), "compile": use_compile, "episode_bound_gbps": bound}
+    for r in reporters:
+        r.on_start(hparams, args.generations - trainer.generation)
+    checkpoint = logdir / "checkpoint.pkl"
+    trainer.run(args.generations, args.checkpoint_every, checkpoint)
+
+    per_seed = []
+    for seed, genome in zip(seeds, trainer.champions(), strict=True):
+        ep = champion_episode(genome, config, scn, device)
+        per_seed.append({"seed": seed, "fitness": genome.fitness, **ep})
+    best_i = max(range(len(per_seed)), key=lambda i: per_seed[i]["fitness"])
+    best, genome = per_seed[best_i], trainer.champions()[best_i]
+    meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=trainer.generation,
+                         sum_rate_gbps=best["sum_rate_gbps"])
+    champion = save_module(ChampionHead(compile_genome(genome, config)), logdir / "champion.pt", meta)
+    draw_topology(genome, config, logdir / "champion.png")
+    rates = [s["sum_rate_gbps"] for s in per_seed]
+    out = {
+        "sum_rate_gbps": best["sum_rate_gbps"], "se_bps_hz": best["se_bps_hz"],
+        "ee_gbit_per_joule": best["ee_gbit_per_joule"], "rates": best["rates"],
+        "fitness": best["fitness"], "generations": trainer.generation, "seeds": seeds,
+        "sum_rate_gbps_mean": statistics.fmean(rates),
+        "sum_rate_gbps_std": statistics.pstdev(rates) if len(rates) > 1 else 0.0,
+        "per_seed": per_seed, "episode_upper_bound_gbps": bound,
+        "fraction_of_bound": best["sum_rate_gbps"] / bound if bound else None,
+        "env_steps": trainer.env_steps, "champion": str(champion), "logdir": str(logdir),
+        "checkpoint": str(checkpoint), "wall_s": time.perf_counter() - t0,
+    }
+    for r in reporters:
+        r.on_end(out)
+    return out

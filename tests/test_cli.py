@@ -1,0 +1,95 @@
+"""End-to-end runs of every `prosky` subcommand, through a subprocess like a user's shell."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def prosky(*args: str, cwd: Path | None = None, check: bool = True) -> subprocess.CompletedProcess:
+    """Run `python -m prosky.cli ARGS` and return the finished process."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    p = subprocess.run([sys.executable, "-m", "prosky.cli", *args], capture_output=True, text=True,
+                       cwd=cwd or REPO, env=env, timeout=600)
+    if check and p.returncode != 0:
+        raise AssertionError(f"prosky {' '.join(args)} exited {p.returncode}:\n{p.stdout}\n{p.stderr}")
+    return p
+
+
+def last_json(p: subprocess.CompletedProcess) -> dict:
+    """The JSON object on stdout's last line."""
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("r, published", [(0.0, 23.08), (1.0, 22.58), (2.5, 20.22)])
+def test_evaluate_soa_published_row(r, published):
+    out = last_json(prosky("evaluate", "soa", "--scenario", "reference_code", "--rmin", str(r), "--json"))
+    assert round(out["sum_rate_gbps"], 2) == published
+    for key in ("se_bps_hz", "ee_gbit_per_joule", "rates", "wall_s"):
+        assert key in out
+
+
+def test_evaluate_oracle_keys_and_order():
+    out = last_json(prosky("evaluate", "oracle", "--scenario", "reference_code", "--json"))
+    for key in ("static_optimum_gbps", "episode_upper_bound_gbps", "position", "alpha", "sum_rate_gbps"):
+        assert key in out, key
+    soa = last_json(prosky("evaluate", "soa", "--scenario", "reference_code", "--json"))
+    assert soa["sum_rate_gbps"] <= out["episode_upper_bound_gbps"] <= out["static_optimum_gbps"] + 1e-9
+
+
+def test_evaluate_oracle_infeasible_is_reported():
+    out = last_json(prosky("evaluate", "oracle", "--scenario", "reference_code", "--rmin", "40", "--json"))
+    assert out["feasible"] is False
+    assert out["static_optimum_gbps"] is None
+
+
+@pytest.mark.parametrize("args, names", [
+    (("evaluate", "soa", "--scenario", "nowhere"), "--scenario"),
+    (("evaluate", "soa", "--rmin", "-1"), "--rmin"),
+    (("evaluate", "soa", "--power-dbm", "nan"), "--power-dbm"),
+    (("evaluate", "oracle", "--power-dbm", "inf"), "--power-dbm"),
+    (("evaluate", "soa", "--num-users", "0", "--scenario", "random_layout"), "--num-users"),
+    (("train", "neat", "--generations", "-3"), "--generations"),
+    (("train", "neat", "--pop-size", "0"), "--pop-size"),
+    (("evaluate", "model", "does-not-exist.pt"), "champion"),
+    (("train", "neat", "--config", "no-such.ini", "--generations", "1"), "no-such.ini"),
+])
+def test_bad_arguments_exit_2_and_name_the_argument(args, names, tmp_path):
+    p = prosky(*args, "--json", check=False, cwd=tmp_path)
+    assert p.returncode == 2, (p.stdout, p.stderr)
+    assert names in p.stderr
+    assert not list(tmp_path.rglob("*.pt"))
+
+
+def test_bench_runs():
+    out = last_json(prosky("bench", "--num-envs", "8", "--steps", "5", "--json"))
+    assert out["bench"][0]["num_envs"] == 8 and out["bench"][0]["env_steps_per_s"] > 0
+
+
+def test_train_neat_tiny_then_evaluate_model(tmp_path):
+    logdir = tmp_path / "run"
+    out = last_json(prosky("train", "neat", "--scenario", "reference_code", "--generations", "3",
+                           "--pop-size", "12", "--seed", "1", "--logdir", str(logdir), "--compile", "off",
+                           "--no-progress", "--json"))
+    for key in ("sum_rate_gbps", "se_bps_hz", "ee_gbit_per_joule", "rates", "wall_s", "env_steps",
+                "champion", "fraction_of_bound"):
+        assert key in out, key
+    assert out["env_steps"] == 3 * 12 * 300
+    assert 0 < out["fraction_of_bound"] <= 1
+    champion = Path(out["champion"])
+    assert champion.is_file() and (logdir / "champion.png").is_file()
+    trace = tmp_path / "trace.json"
+    ev = last_json(prosky("evaluate", "model", str(champion), "--trace", str(trace), "--json"))
+    assert ev["sum_rate_gbps"] == pytest.approx(out["sum_rate_gbps"], rel=1e-5)
+    t = json.loads(trace.read_text())
+    assert len(t["actions"]) == 300 and len(t["se"]) == 300 and len(t["se"][0]) == 4
+    # the same champion on another power level still runs and reports the override
+    ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
+    assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]

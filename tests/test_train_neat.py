@@ -1,0 +1,133 @@
+"""ProSky training: batched evaluation, TensorBoard tags, resume equality, multi-seed batching."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from prosky.neat import compile_genome
+from prosky.sim import UavNomaEnv, presets, rollout
+from prosky.train.evaluate import champion_policy
+from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+
+TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
+        "charts/SPS", "neat/species", "neat/mean_nodes", "neat/mean_connections")
+
+
+def small(pop: int = 10, **scn):
+    scenario = presets.reference_code(num_steps=60, **scn)
+    return scenario, neat_config_for(scenario, pop_size=pop)
+
+
+def genome_state(trainer: NeatTrainer) -> list:
+    """Every population's genomes as comparable tuples."""
+    out = []
+    for pop in trainer.populations:
+        for g in pop.ask():
+            out.append((g.key, sorted((k, n.bias, n.response, n.activation) for k, n in g.nodes.items()),
+                        sorted((k, c.weight, c.enabled) for k, c in g.connections.items())))
+    return out
+
+
+def test_fitness_is_mean_episode_reward_of_each_genome():
+    scn, cfg = small(pop=6)
+    trainer = NeatTrainer(scn, cfg, [3])
+    genomes = trainer.populations[0].ask()
+    fitness, mean_se = trainer.evaluator.evaluate(genomes)
+    for g, f, se in zip(genomes, fitness.tolist(), mean_se.tolist(), strict=True):
+        env = UavNomaEnv(scn, num_envs=1)
+        res = rollout(env, champion_policy(compile_genome(g, cfg)))
+        assert res.mean_reward[0].item() == pytest.approx(f, rel=1e-5)
+        assert res.mean_se[0].sum().item() == pytest.approx(se, rel=1e-5)
+
+
+def test_fused_compiled_evaluation_matches_eager():
+    scn, cfg = small(pop=8)
+    eager = NeatTrainer(scn, cfg, [1], compile=False)
+    fused = NeatTrainer(scn, cfg, [1], compile=True)
+    genomes = eager.populations[0].ask()
+    fe, se = eager.evaluator.evaluate(genomes)
+    ff, sf = fused.evaluator.evaluate(genomes)
+    torch.testing.assert_close(ff, fe, rtol=1e-5, atol=1e-4)
+    torch.testing.assert_close(sf, se, rtol=1e-5, atol=1e-5)
+
+
+def test_seeds_batched_equal_independent_runs():
+    scn, cfg = small(pop=8)
+    both = NeatTrainer(scn, cfg, [4, 5])
+    alone = NeatTrainer(scn, cfg, [5])
+    for _ in range(3):
+        both.step()
+        alone.step()
+    assert genome_state(both)[8:] == genome_state(alone)
+    assert both.populations[1].best_genome.fitness == pytest.approx(alone.populations[0].best_genome.fitness)
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    scn, cfg = small(pop=8)
+    straight = NeatTrainer(scn, cfg, [2])
+    straight.run(4)
+    first = NeatTrainer(scn, cfg, [2])
+    first.run(2, checkpoint_every=1, checkpoint_path=tmp_path / "ck.pkl")
+    resumed = NeatTrainer(scn, cfg, [2])
+    resumed.load_state(tmp_path / "ck.pkl")
+    assert resumed.generation == 2
+    resumed.run(4)
+    assert genome_state(resumed) == genome_state(straight)
+    assert [h["charts/best_fitness"] for h in resumed.history] == [
+        h["charts/best_fitness"] for h in straight.history]
+
+
+def test_resume_rejects_other_scenario(tmp_path):
+    scn, cfg = small(pop=8)
+    t = NeatTrainer(scn, cfg, [0])
+    t.run(1, checkpoint_path=tmp_path / "ck.pkl")
+    other = NeatTrainer(scn.replace(rmin=1.0), cfg, [0])
+    with pytest.raises(ValueError, match="--resume"):
+        other.load_state(tmp_path / "ck.pkl")
+
+
+def test_cli_run_writes_tensorboard_tags_and_portable_champion(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from prosky.cli import main
+
+    logdir = tmp_path / "run"
+    argv = ["train", "neat", "--generations", "2", "--pop-size", "8", "--logdir", str(logdir),
+            "--compile", "off", "--no-progress", "--json"]
+    assert main(argv) == 0
+    acc = EventAccumulator(str(logdir))
+    acc.Reload()
+    scalars = set(acc.Tags()["scalars"])
+    for tag in TAGS:
+        assert tag in scalars, tag
+        assert len(acc.Scalars(tag)) == 2
+    assert "hyperparameters/text_summary" in acc.Tags()["tensors"]
+    # the champion loads with torch alone (prosky not importable) and gives the same actions
+    champion = logdir / "champion.pt"
+    obs = torch.randn(16, 11) * 20
+    torch.save(obs, tmp_path / "obs.pt")
+    code = (
+        "import sys; sys.modules['prosky'] = None\n"
+        "import torch, json\n"
+        "extra = {'prosky.json': ''}\n"
+        f"m = torch.jit.load({str(champion)!r}, _extra_files=extra)\n"
+        f"obs = torch.load({str(tmp_path / 'obs.pt')!r})\n"
+        "meta = json.loads(extra['prosky.json'])\n"
+        "print(json.dumps({'a': m(obs).argmax(-1).tolist(), 'n': meta['actions']['n_actions']}))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                       env={"PATH": "/usr/bin:/bin"} | {k: v for k, v in __import__("os").environ.items()
+                                                         if k != "PYTHONPATH"})
+    assert p.returncode == 0, p.stderr
+    import json
+
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    from prosky.train.champion import load_champion
+
+    module, meta = load_champion(champion)
+    assert got["n"] == 32 == meta["actions"]["n_actions"]
+    assert got["a"] == module(obs).argmax(-1).tolist()
