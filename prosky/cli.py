@@ -162,9 +162,11 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
     else:
         scn = scenario_from_args(args)
         if args.what == "soa":
+            from .baselines.oracle import fraction_of_bound
             from .baselines.soa import soa
 
             out = soa(scn)
+            out["fraction_of_bound"] = fraction_of_bound(scn, out["sum_rate_gbps"])
         else:
             from .baselines.oracle import evaluate as evaluate_oracle
 

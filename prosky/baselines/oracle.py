@@ -15,7 +15,22 @@ from .split import best_split, evaluate_positions, share_lattice
 from .static import static_optimum
 
 __all__ = ["static_optimum", "episode_upper_bound", "evaluate", "best_split", "evaluate_positions",
-           "share_lattice"]
+           "share_lattice", "episode_bound_gbps", "fraction_of_bound"]
+
+
+def episode_bound_gbps(scenario: Scenario) -> float | None:
+    """The episode upper bound in Gbit/s alone (no constructive run); None where it is not defined."""
+    if scenario.los_model != "always":
+        return None
+    return episode_upper_bound(scenario, constructive=False)["episode_upper_bound_gbps"]
+
+
+def fraction_of_bound(scenario: Scenario, sum_rate_gbps: float | None) -> float | None:
+    """sum_rate_gbps as a fraction of the scenario's episode upper bound (None where undefined)."""
+    bound = episode_bound_gbps(scenario)
+    if sum_rate_gbps is None or not bound:
+        return None
+    return sum_rate_gbps / bound
 
 
 def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
@@ -36,4 +51,6 @@ def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
               "constructive_path_gbps", "constructive_target_gbps", "gap_gbps", "target"):
         out[k] = ep.get(k)
     out["wall_s"] = ep["wall_s"]
+    bound, achieved = ep.get("episode_upper_bound_gbps"), ep.get("constructive_gbps")
+    out["fraction_of_bound"] = achieved / bound if bound and achieved is not None else None
     return out

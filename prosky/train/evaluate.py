@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_text_atomic
+from ..baselines.oracle import fraction_of_bound
 from ..sim import Scenario, UavNomaEnv, presets, rollout
 from ..sim.observation import obs_dim
 from .champion import load_champion
@@ -41,7 +42,8 @@ def evaluate_champion(path: str | Path, scenario: str | None = None, power_dbm: 
         res = rollout(env, champion_policy(module), record=trace is not None)
     out = res.summary(0)
     out.update({"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin,
-                "env_steps": scn.num_steps, "champion": str(path)})
+                "env_steps": scn.num_steps, "champion": str(path),
+                "fraction_of_bound": fraction_of_bound(scn, out["sum_rate_gbps"])})
     if trace is not None:
         data = {"scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
                 "se": res.se_trace[:, 0].tolist(), **out}

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import torch
 
+from ..baselines.oracle import episode_bound_gbps
 from ..neat.compile import compile_genome
 from ..sim import UavNomaEnv, rollout
 from .champion import champion_meta, draw_topology, save_module
@@ -39,13 +40,6 @@ def champion_episode(genome, config, scenario, device) -> dict:
     return rollout(env, champion_policy(net)).summary(0)
 
 
-def episode_bound(scenario) -> float | None:
-    """The oracle's episode upper bound in Gbit/s (None when rmin is infeasible)."""
-    from ..baselines.oracle import episode_upper_bound
-
-    return episode_upper_bound(scenario).get("episode_upper_bound_gbps")
-
-
 def train_neat_from_args(args, scenario_from_args, device) -> dict:
     """Run `prosky train neat` from parsed arguments; returns the JSON summary of DESIGN.md."""
     t0 = time.perf_counter()
@@ -54,7 +48,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     seeds = list(range(args.seed, args.seed + args.seeds))
     logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
     logdir.mkdir(parents=True, exist_ok=True)
-    bound = episode_bound(scn)
+    bound = episode_bound_gbps(scn)
     tb = TensorBoardReporter(logdir)
     reporters = [tb, ProgressReporter("neat", disable=args.no_progress)]
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
