@@ -57,7 +57,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
-    p.add_argument("--layout-seed", type=int, default=0, help="layout seed (random_layout only)")
+    p.add_argument("--layout-seed", type=int, default=0,
+                   help="layout seed (random_layout, and train neat --random-layouts)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
     p.add_argument("--threads", type=positive_int, default=1,
                    help="torch intra-op threads (1 is fastest for the small per-step ops here)")
@@ -78,7 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--seeds", type=positive_int, default=1,
                       help="K independent populations (seeds seed..seed+K-1) in one batched evaluation")
     neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
-    neat.add_argument("--envs-per-genome", type=positive_int, default=1)
+    neat.add_argument("--envs-per-genome", type=positive_int, default=1,
+                      help="E envs per genome; fitness is the mean over them")
+    neat.add_argument("--random-layouts", action="store_true",
+                      help="give each of the E envs its own random user layout (seeded by --layout-seed)")
     neat.add_argument("--logdir", default=None, help="default runs/<scenario>__neat__<seed>__<time>")
     neat.add_argument("--checkpoint-every", type=nonneg_int, default=100, help="0: only at the end")
     neat.add_argument("--resume", default=None, help="a checkpoint file written by an earlier run")

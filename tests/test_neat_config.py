@@ -7,8 +7,17 @@ import pytest
 
 from prosky.neat import Config, ConfigError
 
-PUBLISHED = Path("/work/shared/reference/prosky-published.ini")
+REPO = Path(__file__).resolve().parents[1]
+PACKAGED = REPO / "prosky" / "data" / "prosky-published.ini"
+SHARED = REPO.parent / "shared" / "reference" / "prosky-published.ini"
+#: The published file itself where the checkout has shared/ beside it, else the packaged copy.
+PUBLISHED = SHARED if SHARED.is_file() else PACKAGED
 XOR = Path(__file__).parent / "data" / "xor.ini"
+
+
+@pytest.mark.skipif(not SHARED.is_file(), reason="no ../shared/reference beside this checkout")
+def test_packaged_copy_is_the_published_file_byte_for_byte():
+    assert PACKAGED.read_bytes() == SHARED.read_bytes()
 
 
 def _published_text() -> str:

@@ -131,3 +131,25 @@ def test_cli_run_writes_tensorboard_tags_and_portable_champion(tmp_path):
     module, meta = load_champion(champion)
     assert got["n"] == 32 == meta["actions"]["n_actions"]
     assert got["a"] == module(obs).argmax(-1).tolist()
+
+
+def test_random_layouts_one_per_env_of_each_genome(tmp_path):
+    scn, cfg = small(pop=4)
+    layouts = presets.sample_layouts(scn, 3, torch.Generator().manual_seed(0))  # [3, 4, 2]
+    assert layouts.shape == (3, 4, 2) and bool((layouts == layouts.round()).all())
+    trainer = NeatTrainer(scn, cfg, [0], envs_per_genome=3, layouts=layouts)
+    assert torch.equal(trainer.env.users[5], layouts[2])  # genome 1, env 2
+    genomes = trainer.populations[0].ask()
+    fitness, _ = trainer.evaluator.evaluate(genomes)
+    net = compile_genome(genomes[1], cfg)
+    per_layout = []
+    for e in range(3):
+        env = UavNomaEnv(scn, num_envs=1, users=layouts[e])
+        per_layout.append(rollout(env, champion_policy(net)).mean_reward[0].item())
+    assert fitness[1].item() == pytest.approx(sum(per_layout) / 3, rel=1e-5)
+    trainer.run(1, checkpoint_path=tmp_path / "ck.pkl")
+    other = NeatTrainer(scn, cfg, [0], envs_per_genome=3, layouts=layouts.flip(0))
+    with pytest.raises(ValueError, match="--resume"):
+        other.load_state(tmp_path / "ck.pkl")
+    with pytest.raises(ValueError, match="layouts"):
+        NeatTrainer(scn, cfg, [0], envs_per_genome=2, layouts=layouts)

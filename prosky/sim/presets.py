@@ -5,6 +5,8 @@ from __future__ import annotations
 import random
 from collections.abc import Callable
 
+import torch
+
 from .scenario import Scenario
 
 #: Users of the published code on its 0..99 integer grid.
@@ -56,6 +58,18 @@ def random_layout(seed: int = 0, num_users: int = 4, base: str = "paper", **over
     else:
         users = tuple((rng.uniform(lo, hi), rng.uniform(lo, hi)) for _ in range(num_users))
     return scn.replace(name=f"random_layout_{base}_{num_users}u_s{seed}", users=users)
+
+
+def sample_layouts(scn: Scenario, n: int, generator: torch.Generator, dtype=torch.float32) -> torch.Tensor:
+    """n random user layouts [n, U, 2] of the scenario's user count, uniform over its area (integer
+    positions when the scenario lives on the published code's grid); for `UavNomaEnv(users=...)`."""
+    lo, hi = scn.area_min, scn.area_max
+    u = torch.rand((n, scn.num_users, 2), generator=generator, dtype=torch.float64)
+    if scn.distance == "reference_code":
+        pts = torch.floor(u * (int(hi) - int(lo) + 1)) + int(lo)
+    else:
+        pts = lo + u * (hi - lo)
+    return pts.to(dtype)
 
 
 #: name -> preset factory; `get` and the CLI's --scenario read this.

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import pickle
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -31,33 +31,33 @@ def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size:
     return config.with_overrides(overrides) if overrides else config
 
 
-@dataclass
-class GenerationStats:
-    """What one generation measured, per population."""
-
-    best_fitness: list[float]
-    mean_fitness: list[float]
-    best_sum_rate_gbps: list[float]
-
-
 class NeatTrainer:
     """Evolves `len(seeds)` independent populations on one scenario, all genomes in one batched env.
 
-    Each generation: every population's `ask()`, one compiled population forward per step for all
+    Each generation: every population's `ask()`, one population forward per step for all
     K * P genomes x E envs, `num_steps` env steps, fitness = the mean per-step reward averaged over the
-    genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md.
+    genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md. With
+    `layouts` [E, U, 2] the e-th env of every genome serves layout e (training across layouts).
     """
 
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
                  device: str | torch.device = "cpu", compile: bool = False, bound_gbps: float | None = None,
-                 reporters: list[TrainingReporter] | None = None) -> None:
+                 reporters: list[TrainingReporter] | None = None,
+                 layouts: torch.Tensor | None = None) -> None:
         self.scenario, self.config, self.seeds = scenario, config, list(seeds)
         self.envs_per_genome = envs_per_genome
         self.populations = [Population(config, seed=s) for s in self.seeds]
         self.pop_size = config.neat.pop_size
         n_genomes = self.pop_size * len(self.seeds)
+        users = None
+        if layouts is not None:  # env g * E + e of every genome g sees layout e
+            if layouts.shape[0] != envs_per_genome:
+                raise ValueError(f"layouts: need {envs_per_genome} (one per env of a genome), "
+                                 f"got {layouts.shape[0]}")
+            users = layouts.repeat(n_genomes, 1, 1)  # [N * E, U, 2]
+        self.layouts = layouts
         self.env = UavNomaEnv(scenario, num_envs=n_genomes * envs_per_genome, device=device,
-                              seed=self.seeds[0])
+                              seed=self.seeds[0], users=users)
         self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile)
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
@@ -115,11 +115,25 @@ class NeatTrainer:
 
     def run(self, generations: int, checkpoint_every: int = 0,
             checkpoint_path: str | Path | None = None) -> None:
-        """Run until `generations` generations have completed in total (resumed runs included)."""
-        while self.generation < generations:
-            self.step()
-            if checkpoint_path and checkpoint_every and self.generation % checkpoint_every == 0:
-                self.save(checkpoint_path)
+        """Run until `generations` generations have completed in total (resumed runs included).
+
+        After the first generation the objects alive then (torch.compile's graphs among them) are moved
+        out of the cyclic garbage collector's reach with `gc.freeze()` for the rest of the run: otherwise
+        every full collection re-scans them, a pause of 0.1-0.3 s every few generations.
+        """
+        frozen = False
+        try:
+            while self.generation < generations:
+                self.step()
+                if not frozen:
+                    gc.collect()
+                    gc.freeze()
+                    frozen = True
+                if checkpoint_path and checkpoint_every and self.generation % checkpoint_every == 0:
+                    self.save(checkpoint_path)
+        finally:
+            if frozen:
+                gc.unfreeze()
         if checkpoint_path:
             self.save(checkpoint_path)
 
@@ -133,7 +147,7 @@ class NeatTrainer:
         state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
                  "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
                  "history": self.history, "env_rng": self.env.generator.get_state(),
-                 "populations": self.populations}
+                 "populations": self.populations, "layouts": self.layouts}
         return write_atomic(path, lambda p: p.write_bytes(pickle.dumps(state)))
 
     def load_state(self, path: str | Path) -> None:
@@ -142,7 +156,10 @@ class NeatTrainer:
         if not path.is_file():
             raise FileNotFoundError(f"--resume: no checkpoint at {path}")
         state = pickle.loads(path.read_bytes())
-        if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds:
+        same_layouts = (state.get("layouts") is None) == (self.layouts is None) and (
+            self.layouts is None or torch.equal(state["layouts"], self.layouts))
+        if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds \
+                or not same_layouts:
             raise ValueError("--resume: the checkpoint's scenario or seeds differ from this run's")
         self.populations = state["populations"]
         self.env.generator.set_state(state["env_rng"])

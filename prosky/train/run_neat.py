@@ -10,7 +10,7 @@ import torch
 
 from ..baselines.oracle import episode_bound_gbps
 from ..neat.compile import compile_genome
-from ..sim import UavNomaEnv, rollout
+from ..sim import UavNomaEnv, presets, rollout
 from .champion import champion_meta, draw_topology, save_module
 from .evaluate import champion_policy
 from .neat_trainer import NeatTrainer, neat_config_for
@@ -49,16 +49,23 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
     logdir.mkdir(parents=True, exist_ok=True)
     bound = episode_bound_gbps(scn)
+    layouts, train_bound = None, bound
+    if args.random_layouts:
+        gen = torch.Generator().manual_seed(args.layout_seed)
+        layouts = presets.sample_layouts(scn, args.envs_per_genome, gen)  # [E, U, 2]
+        bounds = [episode_bound_gbps(scn.replace(users=tuple(map(tuple, u.tolist())))) for u in layouts]
+        train_bound = None if None in bounds else sum(bounds) / len(bounds)
     tb = TensorBoardReporter(logdir)
     reporters = [tb, ProgressReporter("neat", disable=args.no_progress)]
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
     trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
-                          bound_gbps=bound, reporters=reporters)
+                          bound_gbps=train_bound, reporters=reporters, layouts=layouts)
     if args.resume:
         trainer.load_state(args.resume)
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
                "generations": args.generations, "pop_size": config.neat.pop_size,
-               "envs_per_genome": args.envs_per_genome, "config": str(args.config or "published"),
+               "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
+               "config": str(args.config or "published"),
                "device": str(device), "compile": use_compile, "episode_bound_gbps": bound}
     for r in reporters:
         r.on_start(hparams, args.generations - trainer.generation)
