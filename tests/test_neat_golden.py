@@ -102,8 +102,13 @@ def golden_digest(cfg: Config, seed: int, generations: int = GENERATIONS) -> str
     return h.hexdigest()
 
 
-def published(pop_size: int) -> Config:
-    return Config.from_ini(PUBLISHED).with_overrides({"NEAT": {"pop_size": pop_size}})
+def published(pop_size: int, threshold: float | None = None, max_stagnation: int | None = None) -> Config:
+    overrides: dict = {"NEAT": {"pop_size": pop_size}}
+    if threshold is not None:  # many species: exercises speciation, culling and stagnation
+        overrides["DefaultSpeciesSet"] = {"compatibility_threshold": threshold}
+    if max_stagnation is not None:
+        overrides["DefaultStagnation"] = {"max_stagnation": max_stagnation}
+    return Config.from_ini(PUBLISHED).with_overrides(overrides)
 
 
 def xor(pop_size: int, extra: dict | None = None) -> Config:
@@ -114,11 +119,20 @@ def xor(pop_size: int, extra: dict | None = None) -> Config:
 
 
 CASES = {
-    "published-pop50-seed0": (lambda: published(50), 0, "PLACEHOLDER"),
-    "published-pop50-seed7": (lambda: published(50), 7, "PLACEHOLDER"),
-    "xor-pop150-seed0": (lambda: xor(150), 0, "PLACEHOLDER"),
-    "xor-pop150-seed3": (lambda: xor(150), 3, "PLACEHOLDER"),
-    "xor-branchy-pop100-seed1": (lambda: xor(100, BRANCHY), 1, "PLACEHOLDER"),
+    "published-pop50-seed0": (lambda: published(50), 0,
+        "c43c4eead4e7dff538cf4de4cf23797456542a535bddccef7eb798852c9ebed6"),
+    "published-pop50-seed7": (lambda: published(50), 7,
+        "fba0766df5706c95dc48bc644348116d412343b58213cd34ed78a56a6d35fc01"),
+    "published-pop50-thr1.5-stag8-seed2": (lambda: published(50, 1.5, 8), 2,
+        "56e4ac3f3c718a37c18f84f938a686e697ddd4cf4255257100339e353764793a"),
+    "published-pop50-thr0.5-seed2": (lambda: published(50, 0.5), 2,
+        "f7c2b463cdd9ee53b347b6859a5b6d7a2eb2198dd5534982a288313c940123c7"),
+    "xor-pop150-seed0": (lambda: xor(150), 0,
+        "541c85e4dcd7604964295867cb7d11e953ff312e3c0f4096a98dbc1c35b31c65"),
+    "xor-pop150-seed3": (lambda: xor(150), 3,
+        "01c0507f94a3f4ec3273820cc02242e0e2e10854d8a8cd1eb00f85577018be74"),
+    "xor-branchy-pop100-seed1": (lambda: xor(100, BRANCHY), 1,
+        "21899c7736fc95e981e3df011a2e7020fe9672902115da61b8aaf7cecbdcaa7e"),
 }
 
 
@@ -130,11 +144,9 @@ def test_golden_digest(name):
 
 def test_golden_digest_survives_checkpoint(tmp_path):
     """Pickling mid-run (genes included) and resuming gives the same digest as running straight."""
-    import hashlib as _h
-
     cfg = xor(100, BRANCHY)
     pop = Population(cfg, seed=1)
-    h = _h.sha256(dump_generation(pop).encode())
+    h = hashlib.sha256(dump_generation(pop).encode())
     for gen in range(GENERATIONS):
         if gen in (10, 20):
             pop.save(tmp_path / "ckpt")

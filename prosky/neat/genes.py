@@ -103,10 +103,20 @@ class FloatAttr:
         """value clamped to [min_value, max_value]."""
         return max(min(value, self.max_value), self.min_value)
 
+    @property
+    def gaussian_init(self) -> bool:
+        """Whether ``init`` draws from a gaussian (else uniform)."""
+        kind = self.init_type.lower()
+        return "gauss" in kind or "normal" in kind
+
+    @property
+    def can_change(self) -> bool:
+        """Whether ``mutate`` can change a value (else it returns it without drawing)."""
+        return self.mutate_rate > 0.0 or self.replace_rate > 0.0
+
     def init(self, rng: random.Random) -> float:
         """A fresh value: clamped gauss(mean, stdev), or uniform on mean +- 2 stdev within bounds."""
-        kind = self.init_type.lower()
-        if "gauss" in kind or "normal" in kind:
+        if self.gaussian_init:
             return self.clamp(rng.gauss(self.init_mean, self.init_stdev))
         lo = max(self.min_value, self.init_mean - 2 * self.init_stdev)
         hi = min(self.max_value, self.init_mean + 2 * self.init_stdev)
@@ -114,7 +124,7 @@ class FloatAttr:
 
     def mutate(self, value: float, rng: random.Random) -> float:
         """Perturb with p = mutate_rate, else replace with p = replace_rate, else keep."""
-        if self.mutate_rate <= 0.0 and self.replace_rate <= 0.0:
+        if self.mutate_rate <= 0.0 and self.replace_rate <= 0.0:  # not can_change
             return value
         r = rng.random()
         if r < self.mutate_rate:
@@ -163,6 +173,11 @@ class StringAttr:
         if self.default.lower() in _RANDOM:
             return rng.choice(self.options)
         return self.default
+
+    @property
+    def can_change(self) -> bool:
+        """Whether ``mutate`` draws at all (it may still redraw the old value)."""
+        return self.mutate_rate > 0
 
     def mutate(self, value: str, rng: random.Random) -> str:
         """With p = mutate_rate, a uniform choice among the options (may equal the old value)."""

@@ -49,36 +49,43 @@ class Genome:
         """neat-python 2.x distance: node term + connection term, each divided by the larger count."""
         c_dis = config.compatibility_disjoint_coefficient
         c_w = config.compatibility_weight_coefficient
+        nodes1, nodes2 = self.nodes, other.nodes
         node_distance = 0.0
-        if self.nodes or other.nodes:
-            disjoint = 0
-            onodes = other.nodes
-            for k, n1 in self.nodes.items():
-                n2 = onodes.get(k)
+        if nodes1 or nodes2:
+            missing = 0  # genes of self that other lacks
+            get2 = nodes2.get
+            for k, n1 in nodes1.items():
+                n2 = get2(k)
                 if n2 is None:
-                    disjoint += 1
-                else:
-                    node_distance += n1.distance(n2, c_w)
-            matched = len(self.nodes) - disjoint
-            disjoint += len(onodes) - matched
-            node_distance = (node_distance + c_dis * disjoint) / max(len(self.nodes), len(onodes))
+                    missing += 1
+                else:  # inlined NodeGene.distance (hot loop)
+                    d = abs(n1.bias - n2.bias) + abs(n1.response - n2.response)
+                    d += abs(n1.time_constant - n2.time_constant)
+                    if n1.activation != n2.activation:
+                        d += 1.0
+                    if n1.aggregation != n2.aggregation:
+                        d += 1.0
+                    node_distance += d * c_w
+            size1, size2 = len(nodes1), len(nodes2)
+            disjoint = missing + size2 - (size1 - missing)
+            node_distance = (node_distance + c_dis * disjoint) / max(size1, size2)
         conn_distance = 0.0
-        if self.connections or other.connections:
+        conns1, conns2 = self.connections, other.connections
+        if conns1 or conns2:
             # sum of (|dw| + [enabled differs]) * c_w over matching genes, with c_w factored out
-            disjoint, flips, wsum = 0, 0, 0.0
-            oget = other.connections.get
-            for k, c1 in self.connections.items():
-                c2 = oget(k)
+            missing, flips, wsum = 0, 0, 0.0
+            get2 = conns2.get
+            for k, c1 in conns1.items():
+                c2 = get2(k)
                 if c2 is None:
-                    disjoint += 1
+                    missing += 1
                 else:
                     wsum += abs(c1.weight - c2.weight)
                     if c1.enabled != c2.enabled:
                         flips += 1
-            n_other = len(other.connections)
-            matched = len(self.connections) - disjoint
-            disjoint += n_other - matched
-            conn_distance = ((wsum + flips) * c_w + c_dis * disjoint) / max(len(self.connections), n_other)
+            size1, size2 = len(conns1), len(conns2)
+            disjoint = missing + size2 - (size1 - missing)
+            conn_distance = ((wsum + flips) * c_w + c_dis * disjoint) / max(size1, size2)
         return node_distance + conn_distance
 
 
@@ -159,16 +166,22 @@ def configure_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: ra
     else:
         p1, p2 = genome2, genome1
     by_innovation = {c.innovation: c for c in p2.connections.values()}
-    conns = child.connections
+    # a copy of p1's dict has the child's keys, in the child's order, at the child's size;
+    # the loop below replaces every value (cheaper than growing a new dict key by key)
+    conns = child.connections = dict(p1.connections)
     rand = rng.random
     for key, c1 in p1.connections.items():
         c2 = by_innovation.get(c1.innovation)
         if c2 is not None and c2.key == key:  # inlined ConnectionGene.crossover (hot loop)
             weight = c1.weight if rand() > 0.5 else c2.weight
-            enabled = c1.enabled if rand() > 0.5 else c2.enabled
-            if (not c1.enabled or not c2.enabled) and rand() < 0.75:
-                enabled = False
-            conns[key] = ConnectionGene(key, weight, enabled, c1.innovation)
+            if c1.enabled and c2.enabled:
+                rand()  # the enabled coin: either parent gives True
+                conns[key] = ConnectionGene(key, weight, True, c1.innovation)
+            else:
+                enabled = c1.enabled if rand() > 0.5 else c2.enabled
+                if rand() < 0.75:
+                    enabled = False
+                conns[key] = ConnectionGene(key, weight, enabled, c1.innovation)
         else:
             conns[key] = ConnectionGene(key, c1.weight, c1.enabled, c1.innovation)
     nodes2 = p2.nodes

@@ -11,10 +11,12 @@ reference, whose fitness a re-evaluated elite may later overwrite); fitnesses mu
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import random
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 from prosky.neat.config import Config
 from prosky.neat.genome import Genome
@@ -26,6 +28,25 @@ from prosky.neat.stagnation import Stagnation
 from prosky.neat.stats import mean
 
 FITNESS_CRITERIA: dict[str, Callable[[Sequence[float]], float]] = {"max": max, "min": min, "mean": mean}
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector (if on) for the duration; restore it afterwards.
+
+    Breeding a generation allocates one tracked object per gene (pop_size x genome size), and
+    each allocation burst makes the collector re-scan every live gene several times, though the
+    engine creates no reference cycles (old genomes are freed by reference counting). At
+    pop 1000 that scanning was ~40% of ``tell``. Only timing changes: no object is kept alive
+    longer than it would be otherwise, except cyclic garbage made meanwhile by reporters.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 class CompleteExtinctionException(Exception):
@@ -112,6 +133,10 @@ class Population:
         self._next_generation()
 
     def _next_generation(self) -> None:
+        with _gc_paused():
+            self._breed_and_speciate()
+
+    def _breed_and_speciate(self) -> None:
         cfg = self.config
         self.population = self.reproduction.reproduce(self.species, cfg.neat.pop_size, self.generation,
                                                       self.rng, self.reporters)

@@ -14,7 +14,7 @@ import random
 
 from prosky.neat.genome import Genome, configure_crossover, configure_new
 from prosky.neat.innovation import InnovationTracker
-from prosky.neat.mutation import mutate
+from prosky.neat.mutation import MutationPlan, mutate
 from prosky.neat.reporting import ReporterSet
 from prosky.neat.sections import GenomeConfig, ReproductionConfig
 from prosky.neat.species import Species, SpeciesSet
@@ -131,6 +131,7 @@ class Reproduction:
         spawn_amounts = adjust_spawn_exact(spawn_amounts, pop_size, min_size)
         new_population: dict[int, Genome] = {}
         species_set.species = {}
+        plan = MutationPlan.of(self.genome_config)
         for spawn, s in zip(spawn_amounts, remaining, strict=True):
             spawn = max(spawn, elitism)
             old_members = list(s.members.items())
@@ -149,7 +150,7 @@ class Reproduction:
                 id2, parent2 = rng.choice(parents)
                 child = Genome(self._new_key())
                 configure_crossover(child, parent1, parent2, rng)
-                mutate(child, self.genome_config, self.tracker, rng)
+                mutate(child, self.genome_config, self.tracker, rng, plan)
                 new_population[child.key] = child
                 self.ancestors[child.key] = (id1, id2)
         return new_population
