@@ -13,7 +13,10 @@ class PopulationEvaluator:
 
     One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
     (and any compiled graph) survive. With `compile=True` (and LoS always) `chunk` steps of
-    forward -> argmax -> env physics run inside one `torch.compile`d call.
+    forward -> argmax -> env physics run inside one `torch.compile`d call. The default chunk of 10
+    is the compile-time trade-off: on a 2-core CPU (published config, 50 genomes) 20-50 steps per
+    call save under 5% per step but compile 1.5-3x longer cold (about 24 s at 10, 37 s at 20,
+    79 s at 50), and every capacity growth compiles again.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,

@@ -1,0 +1,303 @@
+"""PopulationModule.load (vectorised over the population) against the original per-genome loader.
+
+``ReferenceModule`` is the loader as first written (``plan_genome`` DFS per genome + list-built
+``_fill``), kept here verbatim in behaviour: every buffer of the fast ``load`` must equal its buffers
+exactly (dtype, shape, value, -inf and NaN included), with the same capacities and growth.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import random
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import pytest
+import torch
+
+from prosky.neat.compile import ACTIVATION_NAMES, AGGREGATION_NAMES, RELU, SUM
+from prosky.neat.compile_population import PopulationModule
+from prosky.neat.config import Config
+from prosky.neat.genes import ConnectionGene, NodeGene
+from prosky.neat.genome import Genome
+from prosky.neat.mutation import mutate
+from prosky.neat.population import Population
+
+cp = importlib.import_module("prosky.neat.compile_population")
+PUBLISHED = Path(__file__).resolve().parents[1] / "prosky" / "data" / "prosky-published.ini"
+
+
+def make_config(activations=ACTIVATION_NAMES, aggregations=AGGREGATION_NAMES, n_in=4, n_out=3) -> Config:
+    """The published config, small, with the given options drawn at random and mutated often."""
+    return Config.from_ini(PUBLISHED).replace(genome={
+        "num_inputs": n_in, "num_outputs": n_out, "activation_options": tuple(activations),
+        "activation_default": "random", "activation_mutate_rate": 0.5,
+        "aggregation_options": tuple(aggregations), "aggregation_default": "random",
+        "aggregation_mutate_rate": 0.5, "node_add_prob": 0.5, "conn_add_prob": 0.7,
+        "node_delete_prob": 0.1, "conn_delete_prob": 0.3, "enabled_mutate_rate": 0.2,
+        "response_mutate_rate": 0.5, "response_mutate_power": 0.5})
+
+
+def random_genomes(config: Config, n: int, seed: int, max_mutations: int = 12) -> list[Genome]:
+    """Real engine genomes, each mutated a random number of times (hidden, disabled, dangling genes)."""
+    pop = Population(config.replace(neat={"pop_size": n}), seed=seed)
+    rng = random.Random(seed)
+    genomes = pop.ask()
+    for g in genomes:
+        for _ in range(rng.randrange(max_mutations + 1)):
+            mutate(g, config.genome, pop.innovation, rng)
+    return genomes
+
+
+def edge_case_genome(act: str = "sigmoid", agg: str = "sum") -> Genome:
+    """Output 0 without inputs, a bias neuron, disabled and dangling genes (4 inputs, 3 outputs)."""
+    g = Genome(0)
+    for k in (0, 1, 2, 10, 11, 12, 13, 14):
+        g.nodes[k] = NodeGene(k, bias=0.1 * k - 0.4, response=1.0 + 0.1 * k, activation=act, aggregation=agg)
+    conns = [((-1, 10), 0.7, True), ((11, 10), -1.3, True), ((10, 1), 0.9, True), ((-2, 1), 2.0, False),
+             ((-3, 12), 1.1, True), ((12, 14), 0.5, True), ((-4, 13), 0.3, True), ((13, 2), 1.7, False),
+             ((-4, 2), -0.6, True), ((-1, 2), 1.2, True), ((10, 2), 0.4, True)]
+    for i, (key, w, on) in enumerate(conns):
+        g.connections[key] = ConnectionGene(key, w, on, i + 1)
+    return g
+
+
+class _Plan(NamedTuple):
+    hidden: list[int]
+    depth: int
+    fan_in: int
+    incoming: dict[int, list[tuple[int, float]]]
+
+
+def reference_plan(genome: Any, input_keys: Sequence[int], output_keys: Sequence[int]) -> _Plan:
+    """The original per-genome plan: pruning by DFS from the outputs, depth, fan-in, incoming edges."""
+    inputs = set(input_keys)
+    incoming: dict[int, list[tuple[int, float]]] = {}
+    for key, c in genome.connections.items():
+        if c.enabled:
+            incoming.setdefault(key[1], []).append((key[0], c.weight))
+    for i in inputs:
+        incoming.pop(i, None)
+    preds = {n: [a for a, _ in links if a not in inputs] for n, links in incoming.items()}
+    depth: dict[int, int] = {}
+    on_path: set[int] = set()
+    cycle = "genome: the enabled connections feeding the outputs contain a cycle"
+    for o in output_keys:
+        stack = [(o, False)]
+        while stack:
+            n, done = stack.pop()
+            if n in depth:
+                continue
+            ps = preds.get(n, ())
+            if done:
+                on_path.discard(n)
+                depth[n] = 1 + max([depth[a] for a in ps], default=0)
+                continue
+            if n in on_path:
+                raise ValueError(cycle)
+            on_path.add(n)
+            stack.append((n, True))
+            for a in ps:
+                if a in on_path:
+                    raise ValueError(cycle)
+                if a not in depth:
+                    stack.append((a, False))
+    for n in depth:
+        if n not in genome.nodes:
+            raise ValueError(f"genome: connection references node {n}, which has no node gene")
+    out_set = set(output_keys)
+    hidden = sorted(n for n in depth if n not in out_set)
+    fan_in = max([len(preds.get(n, ())) for n in depth], default=0)
+    return _Plan(hidden, max(depth.values()), fan_in, {n: incoming.get(n, []) for n in depth})
+
+
+class ReferenceModule(PopulationModule):
+    """PopulationModule with the original load / _fill."""
+
+    def load(self, genomes: Sequence[Any]) -> bool:
+        plans = [reference_plan(g, self.input_keys, self.output_keys) for g in genomes]
+        P = len(genomes)
+        hidden = cp._capacity(max((len(p.hidden) for p in plans), default=0), self.hidden)
+        fan_in = self.fan_in
+        if not self.sum_path:
+            fan_in = cp._capacity(max((p.fan_in for p in plans), default=0), self.fan_in)
+        depth = cp._capacity(max((p.depth for p in plans), default=1), self.depth)
+        grew = (P, hidden, fan_in, depth) != (self.population, self.hidden, self.fan_in, self.depth)
+        self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
+        if grew:
+            self._allocate(P)
+        self._reference_fill(genomes, plans)
+        return grew
+
+    def _reference_fill(self, genomes: Sequence[Any], plans: list[_Plan]) -> None:
+        P, N, n_in, K = self.population, self.num_outputs + self.hidden, self.num_inputs, self.fan_in
+        col = {k: i for i, k in enumerate(self.input_keys)}
+        act_id = {ACTIVATION_NAMES[i]: i for i in self.activations}
+        agg_id = {AGGREGATION_NAMES[i]: i for i in self.aggregations}
+        bias, resp = [0.0] * (P * N), [0.0] * (P * N)
+        act, agg = [self.activations[0]] * (P * N), [SUM] * (P * N)
+        in_at, in_w, h_at, h_src, h_w = [], [], [], [], []
+        fold = self.sum_path
+        for p, (genome, plan) in enumerate(zip(genomes, plans, strict=True)):
+            slot = {k: i for i, k in enumerate(self.output_keys)}
+            slot.update({k: self.num_outputs + i for i, k in enumerate(plan.hidden)})
+            for n, links in plan.incoming.items():
+                ng, j = genome.nodes[n], slot[n]
+                if ng.activation not in act_id or ng.aggregation not in agg_id:
+                    raise ValueError(f"genome: node {n} uses {ng.activation}/{ng.aggregation}, "
+                                     "not among the config's activation/aggregation options")
+                at = p * N + j
+                bias[at], resp[at] = float(ng.bias), float(ng.response)
+                act[at], agg[at] = act_id[ng.activation], agg_id[ng.aggregation]
+                scale = float(ng.response) if fold else 1.0
+                k = 0
+                for src, w in links:
+                    c = col.get(src)
+                    if c is not None:
+                        in_at.append((p * n_in + c) * N + j)
+                        in_w.append(w * scale)
+                    else:
+                        h_at.append(at if fold else at * K + k)
+                        h_src.append(slot[src])
+                        h_w.append(w * scale)
+                        k += 1
+        f64, long = torch.float64, torch.long
+        with torch.no_grad():
+            def put(name, fill, at, values, dtype):
+                buf = getattr(self, name)
+                buf.fill_(fill)
+                if at:
+                    values = torch.tensor(values, dtype=dtype).to(buf.dtype)
+                    buf.view(-1)[torch.tensor(at, dtype=long)] = values
+
+            self.bias.copy_(torch.tensor(bias, dtype=f64).view(P, 1, N))
+            act_t = torch.tensor(act, dtype=long).view(P, 1, N)
+            self.activation.copy_(act_t)
+            self.floor.copy_(torch.where(act_t == RELU, 0.0, float("-inf")))
+            put("input_weight", 0.0, in_at, in_w, f64)
+            if fold:
+                flat = [(at - at % N + s) * N + at % N for at, s in zip(h_at, h_src, strict=True)]
+                put("hidden_weight", 0.0, flat, h_w, f64)
+                return
+            self.response.copy_(torch.tensor(resp, dtype=f64).view(P, 1, N))
+            self.aggregation.copy_(torch.tensor(agg, dtype=long).view(P, 1, N))
+            put("hidden_index", 0, h_at, h_src, long)
+            put("hidden_edge_weight", 0.0, h_at, h_w, f64)
+            in_pad = [(i // (n_in * N) * N + i % N) * n_in + i // N % n_in for i in in_at]
+            put("input_pad", True, in_pad, [False] * len(in_pad), torch.bool)
+            width = n_in + K
+            edge_pad = [i // n_in * width + i % n_in for i in in_pad]
+            edge_pad += [i // K * width + n_in + i % K for i in h_at]
+            put("edge_pad", True, edge_pad, [False] * len(edge_pad), torch.bool)
+
+
+def assert_same(fast: PopulationModule, ref: PopulationModule) -> None:
+    """Identical capacities and buffers (dtype, shape, values; NaN == NaN)."""
+    assert fast.capacities == ref.capacities
+    for name, b in ref.named_buffers():
+        a = getattr(fast, name)
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        if a.is_floating_point():
+            assert torch.equal(a.isnan(), b.isnan()), name
+            a, b = a.nan_to_num(7.0), b.nan_to_num(7.0)
+        assert torch.equal(a, b), name
+
+
+def check_sequence(config: Config, batches: list[list[Genome]], **kwargs: Any) -> None:
+    """Construct with the first batch, reload the others: same growth and buffers every time."""
+    fast, ref = PopulationModule(batches[0], config, **kwargs), ReferenceModule(batches[0], config, **kwargs)
+    assert_same(fast, ref)
+    for genomes in batches[1:]:
+        assert fast.load(genomes) == ref.load(genomes)
+        assert_same(fast, ref)
+
+
+def published_genomes(n: int, seed: int, max_mutations: int) -> tuple[Config, list[Genome]]:
+    config = Config.from_ini(PUBLISHED)
+    pop = Population(config.replace(neat={"pop_size": n}), seed=seed)
+    rng = random.Random(seed)
+    genomes = pop.ask()
+    for g in genomes:
+        for _ in range(rng.randrange(max_mutations + 1)):
+            mutate(g, config.genome, pop.innovation, rng)
+    return config, genomes
+
+
+@pytest.mark.parametrize("max_mutations", [0, 3, 60])
+def test_published_config_buffers_match_reference(max_mutations):
+    config, genomes = published_genomes(50, seed=max_mutations, max_mutations=max_mutations)
+    _, more = published_genomes(50, seed=100 + max_mutations, max_mutations=2 * max_mutations + 5)
+    check_sequence(config, [genomes, more, genomes, more[:7]])
+
+
+@pytest.mark.parametrize("options", [(ACTIVATION_NAMES, AGGREGATION_NAMES), (ACTIVATION_NAMES, ("sum",)),
+                                     (("identity", "relu"), ("sum",)), (("tanh",), ("max", "mean"))])
+def test_random_genomes_match_reference(options):
+    config = make_config(*options)
+    batches = [random_genomes(config, 40, seed=s, max_mutations=m) for s, m in ((1, 0), (2, 12), (3, 30))]
+    batches[1].append(edge_case_genome(options[0][-1], options[1][0]))
+    check_sequence(config, batches, min_hidden=1, min_fan_in=1, min_depth=1)
+    check_sequence(config, batches[::-1])
+
+
+def odd_genome(config: Config) -> Genome:
+    """Huge and negative hidden keys, edges into inputs, NaN and int weights, int bias, self-fed branch."""
+    g = copy.deepcopy(edge_case_genome("identity", "sum"))
+    for k, node in list(g.nodes.items()):
+        node.activation = config.genome.activation_options[k % len(config.genome.activation_options)]
+    big, neg = 10**12, -(10**9)
+    g.nodes[big] = NodeGene(big, 2, 1.5, "relu", "sum")
+    g.nodes[neg] = NodeGene(neg, -0.3, 0.5, "identity", "sum")
+    nan = float("nan")
+    extra = [((-2, big), 0.25, True), ((big, 0), nan, True), ((neg, big), 3, True), ((-3, neg), 1.0, True),
+             ((0, -1), 5.0, True), ((big, -2), 1.0, True), ((-1, 0), nan, False), ((14, 14), 1.0, True)]
+    for i, (key, w, on) in enumerate(extra):
+        g.connections[key] = ConnectionGene(key, w, on, 1000 + i)
+    return g
+
+
+@pytest.mark.parametrize("dense_limit", [None, 64])
+def test_odd_keys_and_weights_match_reference(monkeypatch, dense_limit):
+    if dense_limit is not None:  # force the searchsorted (sparse) paths
+        monkeypatch.setattr(cp, "_DENSE_LIMIT", dense_limit)
+    for options in ((("identity", "relu"), ("sum",)), (ACTIVATION_NAMES, AGGREGATION_NAMES)):
+        config = make_config(*options)
+        genomes = random_genomes(config, 12, seed=21, max_mutations=15)
+        genomes.insert(3, odd_genome(config))
+        check_sequence(config, [genomes, genomes[::-1], [odd_genome(config)]])
+
+
+def test_empty_population_and_no_connections():
+    config = make_config(("identity", "relu"), ("sum",))
+    bare = Genome(0)
+    for k in config.genome.output_keys:
+        bare.nodes[k] = NodeGene(k, 0.5, 1.0, "relu", "sum")
+    check_sequence(config, [[bare], [], [bare, bare]])
+
+
+def test_errors_match_reference_and_leave_module_unchanged():
+    config = make_config(("identity", "relu"), ("sum",))
+    good = random_genomes(config, 4, seed=30, max_mutations=5)
+    cyc = edge_case_genome("relu")
+    cyc.connections[(1, 11)] = ConnectionGene((1, 11), 1.0, True, 99)  # 11 -> 10 -> 1 -> 11
+    missing = edge_case_genome("relu")
+    missing.connections[(77, 2)] = ConnectionGene((77, 2), 1.0, True, 98)  # 77 has no node gene
+    unknown = edge_case_genome("sigmoid")
+    harmless = edge_case_genome("relu")  # a cycle that feeds no output is fine
+    harmless.connections[(14, 12)] = ConnectionGene((14, 12), 1.0, True, 97)
+    fast = PopulationModule(good, config)
+    before = {k: v.clone() for k, v in fast.named_buffers()}
+    cases = ((cyc, "cycle"), (missing, "no node gene"), (unknown, "options"),
+             ([missing, cyc], "no node gene"), ([cyc, missing], "cycle"),
+             ([unknown, missing], "no node gene"))
+    for bad, match in cases:
+        batch = good + (bad if isinstance(bad, list) else [bad])
+        with pytest.raises(ValueError, match=match) as err:
+            ReferenceModule(batch, config)
+        with pytest.raises(ValueError, match=match) as err_fast:
+            fast.load(batch)
+        assert str(err_fast.value) == str(err.value)
+        assert all(torch.equal(v, before[k]) for k, v in fast.named_buffers())
+    check_sequence(config, [good + [harmless]])
