@@ -27,6 +27,7 @@ from prosky.neat.mutation import mutate
 from prosky.neat.population import Population
 
 cp = importlib.import_module("prosky.neat.compile_population")
+plan = importlib.import_module("prosky.neat.population_plan")
 PUBLISHED = Path(__file__).resolve().parents[1] / "prosky" / "data" / "prosky-published.ini"
 
 
@@ -229,7 +230,7 @@ def odd_genome(config: Config) -> Genome:
 @pytest.mark.parametrize("dense_limit", [None, 64])
 def test_odd_keys_and_weights_match_reference(monkeypatch, dense_limit):
     if dense_limit is not None:  # force the searchsorted (sparse) paths
-        monkeypatch.setattr(cp, "_DENSE_LIMIT", dense_limit)
+        monkeypatch.setattr(plan, "_DENSE_LIMIT", dense_limit)
     for options in ((("identity", "relu"), ("sum",)), (ACTIVATION_NAMES, AGGREGATION_NAMES)):
         config = make_config(*options)
         genomes = random_genomes(config, 12, seed=21, max_mutations=15)

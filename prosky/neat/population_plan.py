@@ -1,0 +1,277 @@
+"""Planning a population for the padded tensors: required nodes, depths and edge slots of every genome.
+
+``plan_population`` takes a few Python passes over the connection genes, then does the rest with
+numpy over the whole population; ``plan_genome`` is the per-genome reference it agrees with.
+``_capacity`` is the doubling rule of the padded sizes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+
+def _capacity(need: int, current: int) -> int:
+    """current if need fits, else current doubled until it does."""
+    cap = current
+    while cap < need:
+        cap = max(1, 2 * cap)
+    return cap
+
+
+class _Plan(NamedTuple):
+    hidden: list[int]  # required hidden node keys, in slot order
+    depth: int  # longest input -> output path, counted in nodes
+    fan_in: int  # most incoming connections from non-input nodes
+    incoming: dict[int, list[tuple[int, float]]]  # node -> [(source key, weight)]
+
+
+def plan_genome(genome: Any, input_keys: Sequence[int], output_keys: Sequence[int]) -> _Plan:
+    """Required nodes, depth and incoming enabled connections of one genome (neat-python pruning)."""
+    inputs = set(input_keys)
+    incoming: dict[int, list[tuple[int, float]]] = {}
+    for key, c in genome.connections.items():
+        if c.enabled:
+            links = incoming.get(key[1])
+            if links is None:
+                incoming[key[1]] = [(key[0], c.weight)]
+            else:
+                links.append((key[0], c.weight))
+    for i in inputs:
+        incoming.pop(i, None)
+    preds = {n: [a for a, _ in links if a not in inputs] for n, links in incoming.items()}
+    depth: dict[int, int] = {}
+    on_path: set[int] = set()
+    cycle = "genome: the enabled connections feeding the outputs contain a cycle"
+    for o in output_keys:  # iterative DFS: depth = 1 + deepest non-input predecessor
+        stack = [(o, False)]
+        while stack:
+            n, done = stack.pop()
+            if n in depth:
+                continue
+            ps = preds.get(n, ())
+            if done:
+                on_path.discard(n)
+                depth[n] = 1 + max([depth[a] for a in ps], default=0)
+                continue
+            if n in on_path:
+                raise ValueError(cycle)
+            on_path.add(n)
+            stack.append((n, True))
+            for a in ps:
+                if a in on_path:
+                    raise ValueError(cycle)
+                if a not in depth:
+                    stack.append((a, False))
+    nodes = genome.nodes
+    for n in depth:
+        if n not in nodes:
+            raise ValueError(f"genome: connection references node {n}, which has no node gene")
+    out_set = set(output_keys)
+    hidden = sorted(n for n in depth if n not in out_set)
+    fan_in = max([len(preds.get(n, ())) for n in depth], default=0)
+    return _Plan(hidden, max(depth.values()), fan_in, {n: incoming.get(n, []) for n in depth})
+
+
+_DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table
+_DISABLED_BITS = 0x7FF8_D15A_B1ED_0001  # a NaN payload that float arithmetic never creates
+_DISABLED = float(np.array(_DISABLED_BITS, np.int64).view(np.float64))
+_CYCLE = "genome: the enabled connections feeding the outputs contain a cycle"
+
+
+class _KeyMap:
+    """int keys -> int values (-1 where absent), for queries within [lo, lo + span)."""
+
+    def __init__(self, keys: np.ndarray, values: np.ndarray, lo: int, span: int) -> None:
+        self.lo = lo
+        if span <= _DENSE_LIMIT:  # a dense table: gathers are far cheaper than searchsorted
+            self.table: np.ndarray | None = np.full(span, -1, np.int64)
+            self.table[keys - lo] = values
+        else:
+            self.table = None
+            order = np.argsort(keys, kind="stable")
+            self.keys, self.values = keys[order], values[order]
+
+    def __call__(self, query: np.ndarray) -> np.ndarray:
+        if self.table is not None:
+            return self.table[query - self.lo]
+        if not len(self.keys):
+            return np.full(len(query), -1, np.int64)
+        pos = np.minimum(np.searchsorted(self.keys, query), len(self.keys) - 1)
+        return np.where(self.keys[pos] == query, self.values[pos], -1)
+
+
+class _PopulationPlan(NamedTuple):
+    """Everything ``_fill`` writes, for all P genomes at once (flat numpy arrays, genome-major)."""
+
+    population: int
+    hidden: int  # most required hidden nodes of a genome
+    depth: int  # deepest genome (>= 1)
+    fan_in: int  # most incoming non-input connections of a required node
+    node_p: np.ndarray  # [M] genome of each required node, in (genome, slot) order
+    node_slot: np.ndarray  # [M] its slot: outputs 0..n_out-1, then hidden nodes by ascending key
+    bias: np.ndarray  # [M] float64
+    response: np.ndarray  # [M] float64
+    activation: np.ndarray  # [M] int64 ids
+    aggregation: np.ndarray  # [M] int64 ids
+    in_p: np.ndarray  # [I] genome of each input edge into a required node
+    in_col: np.ndarray  # [I] input column
+    in_slot: np.ndarray  # [I] target node slot
+    in_w: np.ndarray  # [I] weight
+    in_resp: np.ndarray  # [I] target node's response
+    h_p: np.ndarray  # [H] genome of each hidden edge into a required node
+    h_src: np.ndarray  # [H] source slot
+    h_slot: np.ndarray  # [H] target slot
+    h_k: np.ndarray  # [H] position among the target's hidden edges (connection order)
+    h_w: np.ndarray  # [H] weight
+    h_resp: np.ndarray  # [H] target node's response
+
+
+def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_keys: Sequence[int],
+                    act_id: dict[str, int], agg_id: dict[str, int]) -> _PopulationPlan:
+    """What ``plan_genome`` finds, for all genomes at once and vectorised, plus node genes and edges.
+
+    Same pruning, depth, slots and errors as per-genome ``plan_genome`` (the first failing genome
+    raises; within a genome a cycle is reported before a missing node gene; unsupported
+    activations/aggregations only once every genome's structure checked out). Python touches each
+    connection gene a few times (keys, enabled, weight); the graph work is numpy over all genomes.
+    """
+    P, n_out, n_in = len(genomes), len(output_keys), len(input_keys)
+    conns = [g.connections for g in genomes]
+    counts = np.fromiter(map(len, conns), np.int64, P)
+    E = int(counts.sum())
+    src = np.fromiter([a for cs in conns for a, _ in cs], np.int64, E)
+    dst = np.fromiter([b for cs in conns for _, b in cs], np.int64, E)
+    # One pass for weight and enabled: a disabled gene reads as a NaN with a payload that no float
+    # arithmetic produces (only the bit pattern is compared, so real NaN weights stay weights).
+    off = _DISABLED
+    weight = np.fromiter([c.weight if c.enabled else off for cs in conns for c in cs.values()],
+                         np.float64, E)
+    enabled = weight.view(np.int64) != _DISABLED_BITS
+    gid = np.repeat(np.arange(P, dtype=np.int64), counts)
+    in_keys, out_keys = np.array(input_keys, np.int64), np.array(output_keys, np.int64)
+    bounds = np.concatenate([in_keys, out_keys] + ([src.min(keepdims=True), src.max(keepdims=True),
+                                                    dst.min(keepdims=True), dst.max(keepdims=True)]
+                                                   if E else []))
+    lo = int(bounds.min())
+    span = int(bounds.max()) - lo + 1  # every key lies in [lo, lo + span)
+    column = _KeyMap(in_keys, np.arange(n_in, dtype=np.int64), lo, span)
+    src_col = column(src)
+    from_input = src_col >= 0
+    live = enabled  # a connection into an input never reaches a required node: no need to drop it
+    hsel = np.flatnonzero(live & ~from_input)  # hidden edges: non-input source
+    isel = np.flatnonzero(live & from_input)
+    hs, hd, hg = src[hsel], dst[hsel], gid[hsel]
+
+    # Node codes g * U + u, u = the rank of the key among the output and hidden-edge keys.
+    uk = np.unique(np.concatenate([out_keys, hs, hd]))
+    U = len(uk)
+    rank = _KeyMap(uk, np.arange(U, dtype=np.int64), lo, span)
+    out_c = (np.arange(P, dtype=np.int64)[:, None] * U + rank(out_keys)).reshape(-1)  # [P * n_out]
+    hs_c, hd_c = hg * U + rank(hs), hg * U + rank(hd)
+    codes = None
+    if P * U <= _DENSE_LIMIT:  # node index = code
+        n_nodes, out_i, hs_i, hd_i = P * U, out_c, hs_c, hd_c
+        node_code = np.arange(n_nodes, dtype=np.int64)
+    else:  # sparse: only the codes that occur
+        codes = np.unique(np.concatenate([out_c, hs_c, hd_c]))
+        n_nodes, node_code = len(codes), codes
+        out_i, hs_i, hd_i = (np.searchsorted(codes, c) for c in (out_c, hs_c, hd_c))
+
+    # Required nodes: the outputs and everything with a path (through hidden edges) to one.
+    req = np.zeros(n_nodes + 1, bool)  # last entry: "no node", always False
+    req[out_i] = True
+    n_req = int(req.sum())
+    while True:
+        req[hs_i[req[hd_i]]] = True
+        n = int(req.sum())
+        if n == n_req:
+            break
+        n_req = n
+    # Depth (longest path in nodes, inputs excluded) by relaxation over the required hidden edges.
+    r = np.flatnonzero(req[hd_i])
+    order = np.argsort(hd_i[r], kind="stable")
+    es, ed = hs_i[r][order], hd_i[r][order]
+    d = np.ones(n_nodes + 1, np.int64)
+    fan_in, bad = 0, set()
+    h_k = np.empty(len(ed), np.int64)
+    if len(ed):
+        first = np.flatnonzero(np.concatenate([[True], ed[1:] != ed[:-1]]))
+        sizes = np.diff(np.append(first, len(ed)))
+        fan_in = int(sizes.max())
+        h_k[order] = np.arange(len(ed)) - np.repeat(first, sizes)  # rank among the target's edges
+        targets = ed[first]
+        rounds = int(np.bincount(node_code[req[:-1]] // U, minlength=P).max()) + 1
+        for _ in range(rounds):  # a DAG of m nodes settles within m - 1 rounds
+            new = np.maximum(d[targets], np.maximum.reduceat(d[es], first) + 1)
+            changed = new != d[targets]
+            if not changed.any():
+                break
+            d[targets] = new
+        else:  # still changing: a cycle among those genomes' required nodes
+            bad = set((node_code[targets[changed]] // U).tolist())
+    depth = int(d[:-1][req[:-1]].max()) if P else 1
+
+    # Slots: outputs first, then each genome's required hidden nodes by ascending key.
+    req_hidden = req[:-1].copy()
+    req_hidden[out_i] = False
+    hid_i = np.flatnonzero(req_hidden)  # sorted by code: genome-major, ascending key
+    hid_p = node_code[hid_i] // U
+    hid_n = np.bincount(hid_p, minlength=P)
+    hid_first = np.cumsum(hid_n) - hid_n
+    slot = np.full(n_nodes + 1, -1, np.int64)
+    slot[out_i] = np.tile(np.arange(n_out, dtype=np.int64), P)
+    slot[hid_i] = n_out + np.arange(len(hid_i), dtype=np.int64) - hid_first[hid_p]
+    hidden_keys = uk[node_code[hid_i] % U].tolist()
+
+    # Node genes in (genome, slot) order.
+    genes: list[Any] = []
+    outs = list(output_keys)
+    bounds_l = np.append(hid_first, len(hid_i)).tolist()
+    for p, g in enumerate(genomes):
+        if p in bad:
+            raise ValueError(_CYCLE)
+        get = g.nodes.__getitem__
+        try:
+            genes += map(get, outs)
+            genes += map(get, hidden_keys[bounds_l[p]: bounds_l[p + 1]])
+        except KeyError as e:
+            raise ValueError(f"genome: connection references node {e.args[0]}, which has no node gene"
+                             ) from None
+    acts, aggs = {ng.activation for ng in genes}, {ng.aggregation for ng in genes}
+    if not (acts <= act_id.keys() and aggs <= agg_id.keys()):
+        keys = [k for p in range(P) for k in outs + hidden_keys[bounds_l[p]: bounds_l[p + 1]]]
+        n, ng = next((k, ng) for k, ng in zip(keys, genes, strict=True)
+                     if ng.activation not in act_id or ng.aggregation not in agg_id)
+        raise ValueError(f"genome: node {n} uses {ng.activation}/{ng.aggregation}, "
+                         "not among the config's activation/aggregation options")
+    M = len(genes)
+    act = (np.full(M, act_id[next(iter(acts))], np.int64) if len(acts) == 1 else
+           np.fromiter([act_id[ng.activation] for ng in genes], np.int64, M))
+    agg = (np.full(M, agg_id[next(iter(aggs))], np.int64) if len(aggs) == 1 else
+           np.fromiter([agg_id[ng.aggregation] for ng in genes], np.int64, M))
+    bias = np.fromiter([ng.bias for ng in genes], np.float64, M)
+    response = np.fromiter([ng.response for ng in genes], np.float64, M)
+    offset = np.arange(P, dtype=np.int64) * n_out + hid_first  # first gene of each genome
+    gene_node = np.empty(M, np.int64)
+    gene_node[(offset[:, None] + np.arange(n_out)).reshape(-1)] = out_i
+    gene_node[offset[hid_p] + slot[hid_i]] = hid_i
+    resp_of = np.zeros(n_nodes + 1)  # response by node index
+    resp_of[gene_node] = response
+
+    # Input edges into required nodes (index n_nodes: not a node).
+    ig = gid[isel]
+    iu = rank(dst[isel])
+    ic = np.where(iu >= 0, ig * U + iu, -1)
+    if codes is not None:
+        pos = np.minimum(np.searchsorted(codes, ic), n_nodes - 1)
+        ic = np.where((ic >= 0) & (codes[pos] == ic), pos, -1)
+    ks = np.flatnonzero(req[ic])
+    ii, isel = ic[ks], isel[ks]
+    hs_r, hd_r = hs_i[r], hd_i[r]
+    return _PopulationPlan(
+        P, int(hid_n.max(initial=0)), depth, fan_in, node_code[gene_node] // U, slot[gene_node], bias,
+        response, act, agg, ig[ks], src_col[isel], slot[ii], weight[isel], resp_of[ii],
+        hg[r], slot[hs_r], slot[hd_r], h_k, weight[hsel[r]], resp_of[hd_r])
