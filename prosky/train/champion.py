@@ -59,8 +59,10 @@ def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.ji
     return module, json.loads(extra[META_FILE])
 
 
-def draw_topology(genome, config, path: str | Path, title: str = "") -> Path:
-    """PNG of the genome's enabled network: inputs left, outputs right, hidden nodes by depth."""
+def draw_topology(genome, config, path: str | Path, title: str = "",
+                  input_names: list[str] | None = None) -> Path:
+    """PNG of the genome's enabled network: inputs left (named by `input_names`), outputs (action
+    indices) right, hidden nodes by depth; blue edges positive, red negative, width ~ |weight|."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,8 +93,11 @@ def draw_topology(genome, config, path: str | Path, title: str = "") -> Path:
     widths = [0.3 + min(abs(d["weight"]), 3.0) for _, _, d in g.edges(data=True)]
     edge_colors = ["#2c7fb8" if d["weight"] >= 0 else "#de2d26" for _, _, d in g.edges(data=True)]
     fig, ax = plt.subplots(figsize=(8, max(4, 0.25 * len(outs))))
-    nx.draw_networkx(g, pos, ax=ax, node_color=colors, node_size=120, font_size=5, width=widths,
-                     edge_color=edge_colors, arrowsize=5)
+    labels = {n: str(n) for n in g.nodes}
+    if input_names is not None:
+        labels.update({k: name for k, name in zip(ins, input_names, strict=True)})
+    nx.draw_networkx(g, pos, ax=ax, labels=labels, node_color=colors, node_size=120, font_size=5,
+                     width=widths, edge_color=edge_colors, arrowsize=5)
     ax.set_title(title or f"champion: {len(genome.nodes)} nodes, {g.number_of_edges()} enabled connections")
     ax.axis("off")
 

@@ -11,6 +11,7 @@ import torch
 from ..baselines.oracle import episode_bound_gbps
 from ..neat.compile import compile_genome
 from ..sim import UavNomaEnv, presets, rollout
+from ..sim.observation import describe
 from .champion import champion_meta, draw_topology, save_module
 from .evaluate import champion_policy
 from .neat_trainer import NeatTrainer, neat_config_for
@@ -81,7 +82,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=trainer.generation,
                          sum_rate_gbps=best["sum_rate_gbps"])
     champion = save_module(ChampionHead(compile_genome(genome, config)), logdir / "champion.pt", meta)
-    draw_topology(genome, config, logdir / "champion.png")
+    draw_topology(genome, config, logdir / "champion.png", input_names=describe(scn))
     rates = [s["sum_rate_gbps"] for s in per_seed]
     out = {
         "sum_rate_gbps": best["sum_rate_gbps"], "se_bps_hz": best["se_bps_hz"],
