@@ -69,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="train a policy").add_subparsers(dest="algo", required=True)
     neat = train.add_parser("neat", help="evolve ProSky networks with NEAT")
     _common(neat)
-    neat.add_argument("--generations", type=nonneg_int, default=1000)
+    neat.add_argument("--generations", type=positive_int, default=1000,
+                      help="total generations (a resumed run continues up to this count)")
     neat.add_argument("--pop-size", type=positive_int, default=None, help="default: the config's pop_size")
     neat.add_argument("--seed", type=int, default=0)
     neat.add_argument("--seeds", type=positive_int, default=1,
@@ -83,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--checkpoint-every", type=nonneg_int, default=100, help="0: only at the end")
     neat.add_argument("--resume", default=None, help="a checkpoint file written by an earlier run")
     neat.add_argument("--compile", choices=("auto", "on", "off"), default="auto",
-                      help="torch.compile the fused evaluation (auto: on for CPU and CUDA)")
+                      help="torch.compile the fused evaluation (auto: on from 50 generations, where "
+                           "the seconds it takes to compile pay off)")
     neat.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
     ev = sub.add_parser("evaluate", help="evaluate a baseline, the oracle or a champion")
@@ -98,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="quick env and population-forward throughput")
     bench.add_argument("--num-envs", type=positive_int, nargs="+", default=[50, 500, 5000])
-    bench.add_argument("--steps", type=positive_int, default=100)
+    bench.add_argument("--steps", type=int_at_least(2), default=100)
     bench.add_argument("--device", default="cpu")
     bench.add_argument("--threads", type=positive_int, default=1)
     bench.add_argument("--json", action="store_true")
@@ -151,12 +153,17 @@ def _device(text: str):
 def cmd_evaluate(args: argparse.Namespace) -> dict:
     """`prosky evaluate soa|oracle|model`."""
     t0 = time.perf_counter()
+    device = _device(args.device)
     if args.what == "model":
-        from .train.evaluate import evaluate_champion
+        from .train.evaluate import ScenarioMismatch, evaluate_champion
+
+        def scenario(stored):
+            return scenario_from_args(args, base=None if args.scenario else stored)
 
         try:
-            out = evaluate_champion(args.champion, args.scenario, args.power_dbm, args.rmin,
-                                    device=_device(args.device), trace=args.trace)
+            out = evaluate_champion(args.champion, scenario, device=device, trace=args.trace)
+        except ScenarioMismatch as e:
+            raise CliError(f"argument --scenario: {e}") from e
         except (FileNotFoundError, ValueError) as e:
             raise CliError(f"argument champion: {e}") from e
     else:
@@ -183,6 +190,8 @@ def cmd_train(args: argparse.Namespace) -> dict:
         return train_neat_from_args(args, scenario_from_args, _device(args.device))
     except (FileNotFoundError, ValueError) as e:
         raise CliError(str(e)) from e
+    except OSError as e:
+        raise CliError(f"argument --logdir: cannot write there ({e})") from e
 
 
 def cmd_bench(args: argparse.Namespace) -> dict:
@@ -235,7 +244,11 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as e:
         parser.exit(2, f"prosky: error: {e}\n")
     if args.json:
-        print(json.dumps(out, default=_json_default))
+        try:
+            text = json.dumps(out, default=_json_default, allow_nan=False)
+        except ValueError as e:  # a NaN or inf result is a bug, never valid JSON output
+            parser.exit(1, f"prosky: error: non-finite value in the result ({e})\n")
+        print(text)
     else:
         _print_human(out)
     return 0

@@ -59,13 +59,56 @@ def test_evaluate_oracle_infeasible_is_reported():
     (("train", "neat", "--generations", "-3"), "--generations"),
     (("train", "neat", "--pop-size", "0"), "--pop-size"),
     (("evaluate", "model", "does-not-exist.pt"), "champion"),
-    (("train", "neat", "--config", "no-such.ini", "--generations", "1"), "no-such.ini"),
+    (("train", "neat", "--config", "no-such.ini", "--generations", "1"), "--config"),
+    (("train", "neat", "--generations", "0"), "--generations"),
+    (("evaluate", "soa", "--power-dbm", "300"), "--power-dbm"),
+    (("evaluate", "soa", "--device", "cuda:0"), "--device"),
+    (("bench", "--steps", "1"), "--steps"),
+    (("train", "neat", "--resume", "no-such.pkl", "--generations", "2"), "--resume"),
 ])
 def test_bad_arguments_exit_2_and_name_the_argument(args, names, tmp_path):
+    if "cuda:0" in args:
+        pytest.importorskip("torch")
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("this machine has CUDA")
     p = prosky(*args, "--json", check=False, cwd=tmp_path)
     assert p.returncode == 2, (p.stdout, p.stderr)
     assert names in p.stderr
-    assert not list(tmp_path.rglob("*.pt"))
+    assert p.stdout == ""
+    assert not list(tmp_path.rglob("*")), "a failed command left files behind"
+
+
+def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
+    junk = tmp_path / "junk.pkl"
+    junk.write_bytes(b"not a pickle")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for extra, name in ((("--resume", str(junk), "--logdir", str(tmp_path / "r1")), "--resume"),
+                        (("--logdir", str(blocker / "sub")), "--logdir")):
+        p = prosky("train", "neat", "--generations", "2", "--pop-size", "8", "--compile", "off",
+                   "--no-progress", *extra, check=False, cwd=tmp_path)
+        assert p.returncode == 2, (p.stdout, p.stderr)
+        assert name in p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["file", "junk.pkl"]
+
+
+def test_resume_continues_to_the_same_result(tmp_path):
+    common = ("train", "neat", "--pop-size", "8", "--seed", "3", "--compile", "off", "--no-progress",
+              "--json")
+    straight = last_json(prosky(*common, "--generations", "4", "--logdir", str(tmp_path / "a")))
+    last_json(prosky(*common, "--generations", "2", "--logdir", str(tmp_path / "b")))
+    ck = str(tmp_path / "b" / "checkpoint.pkl")
+    resumed = last_json(prosky(*common, "--generations", "4", "--resume", ck,
+                               "--logdir", str(tmp_path / "c")))
+    assert resumed["fitness"] == straight["fitness"] and resumed["env_steps"] == straight["env_steps"]
+    again = prosky(*common, "--generations", "2", "--resume", ck, "--logdir", str(tmp_path / "d"),
+                   check=False)
+    assert again.returncode == 2 and "--generations" in again.stderr
+    other = prosky(*common, "--generations", "4", "--resume", ck, "--envs-per-genome", "2",
+                   "--logdir", str(tmp_path / "e"), check=False)
+    assert other.returncode == 2 and "envs per genome" in other.stderr
 
 
 def test_bench_runs():
@@ -90,6 +133,20 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     assert ev["sum_rate_gbps"] == pytest.approx(out["sum_rate_gbps"], rel=1e-5)
     t = json.loads(trace.read_text())
     assert len(t["actions"]) == 300 and len(t["se"]) == 300 and len(t["se"][0]) == 4
+    assert t["scenario"]["name"] == "reference_code" and t["scenario"]["distance"] == "reference_code"
     # the same champion on another power level still runs and reports the override
     ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
     assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]
+    # a scenario with another observation size is refused, naming --scenario
+    bad = prosky("evaluate", "model", str(champion), "--scenario", "paper", check=False)
+    assert bad.returncode == 2 and "--scenario" in bad.stderr
+    assert oct(champion.stat().st_mode & 0o777) != oct(0o600), "champion should not be owner-only"
+
+
+def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):
+    opts = ("--scenario", "random_layout", "--num-users", "5", "--layout-seed", "3")
+    out = last_json(prosky("train", "neat", *opts, "--generations", "1", "--pop-size", "6",
+                           "--compile", "off", "--no-progress", "--logdir", str(tmp_path / "run"), "--json"))
+    ev = last_json(prosky("evaluate", "model", out["champion"], *opts, "--json"))
+    assert ev["sum_rate_gbps"] == pytest.approx(out["sum_rate_gbps"], rel=1e-5)
+    assert len(ev["rates"]) == 5

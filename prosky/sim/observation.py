@@ -91,4 +91,5 @@ def describe(scn: Scenario) -> list[str]:
     U, K = scn.num_users, scn.num_pairs
     if scn.observation == "reference_code":
         return [f"{a}{u}" for u in range(U) for a in ("dx", "dy")] + [f"share{k}" for k in range(K)] + ["h"]
-    return [f"{a}{u}" for u in range(U) for a in ("dx/L", "dy/L", "alpha", "gain_db/40")] + ["h/L"]
+    return [name for u in range(U)
+            for name in (f"dx{u}/L", f"dy{u}/L", f"alpha{u}", f"gain_db{u}/40")] + ["h/L"]

@@ -11,6 +11,8 @@ PAIRINGS = ("index", "near_far")
 TIMINGS = ("post_move", "pre_move")
 REWARDS = ("paper", "reference_code")
 OBSERVATIONS = ("paper", "reference_code")
+#: Transmit powers the simulator accepts, dBm: the EE sweep's -20..80 with margin.
+POWER_DBM_RANGE = (-100.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,9 @@ def _validate(s: Scenario) -> None:
         raise ValueError(f"area_max: must be > area_min ({s.area_min}), got {s.area_max}")
     if s.rmin < 0:
         raise ValueError(f"rmin: must be >= 0 bit/s/Hz, got {s.rmin}")
+    if not POWER_DBM_RANGE[0] <= s.power_dbm <= POWER_DBM_RANGE[1]:
+        raise ValueError(f"power_dbm: must lie in [{POWER_DBM_RANGE[0]}, {POWER_DBM_RANGE[1]}] dBm "
+                         f"(beyond it float32 rates overflow), got {s.power_dbm}")
     if not 0.0 <= s.alpha_init <= 1.0:
         raise ValueError(f"alpha_init: must lie in [0, 1], got {s.alpha_init}")
     if s.alpha_step < 0:

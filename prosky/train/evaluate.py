@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
 from ..atomic import write_text_atomic
 from ..baselines.oracle import fraction_of_bound
-from ..sim import Scenario, UavNomaEnv, presets, rollout
+from ..sim import Scenario, UavNomaEnv, rollout
 from ..sim.observation import obs_dim
 from .champion import load_champion
+
+
+class ScenarioMismatch(ValueError):
+    """The chosen scenario's observation or action count differs from the champion's."""
 
 
 def champion_policy(module: torch.nn.Module):
@@ -23,17 +28,15 @@ def champion_policy(module: torch.nn.Module):
     return policy
 
 
-def evaluate_champion(path: str | Path, scenario: str | None = None, power_dbm: float | None = None,
-                      rmin: float | None = None, device: torch.device | str = "cpu",
-                      trace: str | Path | None = None) -> dict:
-    """One greedy episode of the champion at `path` on its stored scenario (or the named preset),
-    with optional power / rmin overrides; returns sum rate, SE, EE, per-user rates and env_steps."""
+def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario] | None = None,
+                      device: torch.device | str = "cpu", trace: str | Path | None = None) -> dict:
+    """One greedy episode of the champion at `path`; `scenario(stored)` may replace its stored scenario
+    (another preset, other power or rmin); returns sum rate, SE, EE, per-user rates and env_steps."""
     module, meta = load_champion(path, map_location=str(device))
-    scn = Scenario.from_dict(meta["scenario"])
-    overrides = {k: v for k, v in (("power_dbm", power_dbm), ("rmin", rmin)) if v is not None}
-    scn = presets.get(scenario, **overrides) if scenario else scn.replace(**overrides)
+    stored = Scenario.from_dict(meta["scenario"])
+    scn = scenario(stored) if scenario else stored
     if obs_dim(scn) != meta["observation"]["dim"] or scn.num_actions != meta["actions"]["n_actions"]:
-        raise ValueError(
+        raise ScenarioMismatch(
             f"scenario {scn.name!r} has obs_dim {obs_dim(scn)} / {scn.num_actions} actions but the champion "
             f"expects {meta['observation']['dim']} / {meta['actions']['n_actions']}")
     module = module.to(dtype=torch.float32)
@@ -45,8 +48,8 @@ def evaluate_champion(path: str | Path, scenario: str | None = None, power_dbm: 
                 "env_steps": scn.num_steps, "champion": str(path),
                 "fraction_of_bound": fraction_of_bound(scn, out["sum_rate_gbps"])})
     if trace is not None:
-        data = {"scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
-                "se": res.se_trace[:, 0].tolist(), **out}
+        data = {**out, "scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
+                "se": res.se_trace[:, 0].tolist()}
         write_text_atomic(trace, json.dumps(data))
         out["trace"] = str(trace)
     return out

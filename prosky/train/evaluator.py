@@ -67,7 +67,8 @@ class PopulationEvaluator:
     def _fused_rollout(self, step, net: PopulationModule):
         """The compiled `chunk`-step function for the net's current spec (rebuilt only when it changes)."""
         spec = net.spec
-        if self._fused is not None and self._fused_spec == spec:
+        key = (spec, id(self.env.users), id(self.env.clusters))  # new layouts mean new physics constants
+        if self._fused is not None and self._fused_spec == key:
             return self._fused
         n, e, chunk = self.n, self.e, self.chunk
 
@@ -81,5 +82,5 @@ class PopulationEvaluator:
             return state, alpha, obs, total_r, total_se
 
         self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False)
-        self._fused_spec = spec
+        self._fused_spec = key
         return self._fused

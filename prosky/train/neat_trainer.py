@@ -155,7 +155,17 @@ class NeatTrainer:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"--resume: no checkpoint at {path}")
-        state = pickle.loads(path.read_bytes())
+        try:  # a checkpoint is a pickle: load only files you trust
+            state = pickle.loads(path.read_bytes())
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError) as e:
+            raise ValueError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
+        if not isinstance(state, dict) or "populations" not in state:
+            raise ValueError(f"--resume: {path} is not a prosky training checkpoint")
+        if state["envs_per_genome"] != self.envs_per_genome:
+            raise ValueError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
+                             f"this run {self.envs_per_genome}")
+        if state["populations"][0].config != self.config:
+            raise ValueError("--resume: the checkpoint's NEAT config (--config / --pop-size) differs")
         same_layouts = (state.get("layouts") is None) == (self.layouts is None) and (
             self.layouts is None or torch.equal(state["layouts"], self.layouts))
         if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds \

@@ -45,10 +45,11 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     """Run `prosky train neat` from parsed arguments; returns the JSON summary of DESIGN.md."""
     t0 = time.perf_counter()
     scn = scenario_from_args(args)
-    config = neat_config_for(scn, args.config, args.pop_size)
+    try:
+        config = neat_config_for(scn, args.config, args.pop_size)
+    except (FileNotFoundError, ValueError) as e:
+        raise ValueError(f"argument --config: {e}") from e
     seeds = list(range(args.seed, args.seed + args.seeds))
-    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
-    logdir.mkdir(parents=True, exist_ok=True)
     bound = episode_bound_gbps(scn)
     layouts, train_bound = None, bound
     if args.random_layouts:
@@ -56,13 +57,19 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         layouts = presets.sample_layouts(scn, args.envs_per_genome, gen)  # [E, U, 2]
         bounds = [episode_bound_gbps(scn.replace(users=tuple(map(tuple, u.tolist())))) for u in layouts]
         train_bound = None if None in bounds else sum(bounds) / len(bounds)
-    tb = TensorBoardReporter(logdir)
-    reporters = [tb, ProgressReporter("neat", disable=args.no_progress)]
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
     trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
-                          bound_gbps=train_bound, reporters=reporters, layouts=layouts)
+                          bound_gbps=train_bound, layouts=layouts)
     if args.resume:
         trainer.load_state(args.resume)
+        if trainer.generation >= args.generations:
+            raise ValueError(f"argument --generations: the checkpoint is at generation {trainer.generation}; "
+                             f"ask for more than that to continue it")
+    # everything is checked: only now create the run folder and its writers
+    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
+    logdir.mkdir(parents=True, exist_ok=True)
+    reporters = [TensorBoardReporter(logdir), ProgressReporter("neat", disable=args.no_progress)]
+    trainer.reporters = reporters
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
                "generations": args.generations, "pop_size": config.neat.pop_size,
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
@@ -94,6 +101,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "fraction_of_bound": best["sum_rate_gbps"] / bound if bound else None,
         "env_steps": trainer.env_steps, "champion": str(champion), "logdir": str(logdir),
         "checkpoint": str(checkpoint), "wall_s": time.perf_counter() - t0,
+        "evaluated_on": "the scenario's own layout" + (
+            "; fitness is the mean over the training layouts" if args.random_layouts else ""),
     }
     for r in reporters:
         r.on_end(out)
