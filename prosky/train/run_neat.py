@@ -18,17 +18,6 @@ from .neat_trainer import NeatTrainer, neat_config_for
 from .reporting import ProgressReporter, TensorBoardReporter
 
 
-class ChampionHead(torch.nn.Module):
-    """obs [B, obs_dim] -> action scores [B, n_actions]: the compiled champion, scriptable."""
-
-    def __init__(self, net: torch.nn.Module) -> None:
-        super().__init__()
-        self.net = net
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)
-
-
 def default_logdir(scenario_name: str, algo: str, seed: int) -> Path:
     """runs/<scenario>__<algo>__<seed>__<time>."""
     return Path("runs") / f"{scenario_name}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
@@ -88,7 +77,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     best, genome = per_seed[best_i], trainer.champions()[best_i]
     meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=trainer.generation,
                          sum_rate_gbps=best["sum_rate_gbps"])
-    champion = save_module(ChampionHead(compile_genome(genome, config)), logdir / "champion.pt", meta)
+    champion = save_module(compile_genome(genome, config), logdir / "champion.pt", meta)
     draw_topology(genome, config, logdir / "champion.png", input_names=describe(scn))
     rates = [s["sum_rate_gbps"] for s in per_seed]
     out = {
