@@ -1,18 +1,17 @@
 """PopulationModule.load (vectorised over the population) against the original per-genome loader.
 
-``ReferenceModule`` is the loader as first written (``plan_genome`` DFS per genome + list-built
-``_fill``), kept here verbatim in behaviour: every buffer of the fast ``load`` must equal its buffers
-exactly (dtype, shape, value, -inf and NaN included), with the same capacities and growth.
+``ReferenceModule`` is the loader as first written (the library's per-genome ``plan_genome`` DFS + a
+list-built ``_fill``), kept here verbatim in behaviour: every buffer of the fast ``load`` must equal
+its buffers exactly (dtype, shape, value, -inf and NaN included), with the same capacities and growth.
 """
 
 from __future__ import annotations
 
 import copy
 import importlib
-import random
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import pytest
 import torch
@@ -23,8 +22,6 @@ from prosky.neat.compile_population import PopulationModule
 from prosky.neat.config import Config
 from prosky.neat.genes import ConnectionGene, NodeGene
 from prosky.neat.genome import Genome
-from prosky.neat.mutation import mutate
-from prosky.neat.population import Population
 
 cp = importlib.import_module("prosky.neat.compile_population")
 plan = importlib.import_module("prosky.neat.population_plan")
@@ -33,60 +30,11 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "prosky" / "data" / "prosky-pu
 
 
 
-class _Plan(NamedTuple):
-    hidden: list[int]
-    depth: int
-    fan_in: int
-    incoming: dict[int, list[tuple[int, float]]]
-
-
-def reference_plan(genome: Any, input_keys: Sequence[int], output_keys: Sequence[int]) -> _Plan:
-    """The original per-genome plan: pruning by DFS from the outputs, depth, fan-in, incoming edges."""
-    inputs = set(input_keys)
-    incoming: dict[int, list[tuple[int, float]]] = {}
-    for key, c in genome.connections.items():
-        if c.enabled:
-            incoming.setdefault(key[1], []).append((key[0], c.weight))
-    for i in inputs:
-        incoming.pop(i, None)
-    preds = {n: [a for a, _ in links if a not in inputs] for n, links in incoming.items()}
-    depth: dict[int, int] = {}
-    on_path: set[int] = set()
-    cycle = "genome: the enabled connections feeding the outputs contain a cycle"
-    for o in output_keys:
-        stack = [(o, False)]
-        while stack:
-            n, done = stack.pop()
-            if n in depth:
-                continue
-            ps = preds.get(n, ())
-            if done:
-                on_path.discard(n)
-                depth[n] = 1 + max([depth[a] for a in ps], default=0)
-                continue
-            if n in on_path:
-                raise ValueError(cycle)
-            on_path.add(n)
-            stack.append((n, True))
-            for a in ps:
-                if a in on_path:
-                    raise ValueError(cycle)
-                if a not in depth:
-                    stack.append((a, False))
-    for n in depth:
-        if n not in genome.nodes:
-            raise ValueError(f"genome: connection references node {n}, which has no node gene")
-    out_set = set(output_keys)
-    hidden = sorted(n for n in depth if n not in out_set)
-    fan_in = max([len(preds.get(n, ())) for n in depth], default=0)
-    return _Plan(hidden, max(depth.values()), fan_in, {n: incoming.get(n, []) for n in depth})
-
-
 class ReferenceModule(PopulationModule):
     """PopulationModule with the original load / _fill."""
 
     def load(self, genomes: Sequence[Any]) -> bool:
-        plans = [reference_plan(g, self.input_keys, self.output_keys) for g in genomes]
+        plans = [plan.plan_genome(g, self.input_keys, self.output_keys) for g in genomes]
         P = len(genomes)
         hidden = cp._capacity(max((len(p.hidden) for p in plans), default=0), self.hidden)
         fan_in = self.fan_in
@@ -100,7 +48,7 @@ class ReferenceModule(PopulationModule):
         self._reference_fill(genomes, plans)
         return grew
 
-    def _reference_fill(self, genomes: Sequence[Any], plans: list[_Plan]) -> None:
+    def _reference_fill(self, genomes: Sequence[Any], plans: list[plan._Plan]) -> None:
         P, N, n_in, K = self.population, self.num_outputs + self.hidden, self.num_inputs, self.fan_in
         col = {k: i for i, k in enumerate(self.input_keys)}
         act_id = {ACTIVATION_NAMES[i]: i for i in self.activations}
@@ -185,13 +133,7 @@ def check_sequence(config: Config, batches: list[list[Genome]], **kwargs: Any) -
 
 def published_genomes(n: int, seed: int, max_mutations: int) -> tuple[Config, list[Genome]]:
     config = Config.from_ini(PUBLISHED)
-    pop = Population(config.replace(neat={"pop_size": n}), seed=seed)
-    rng = random.Random(seed)
-    genomes = pop.ask()
-    for g in genomes:
-        for _ in range(rng.randrange(max_mutations + 1)):
-            mutate(g, config.genome, pop.innovation, rng)
-    return config, genomes
+    return config, random_genomes(config, n, seed, max_mutations)
 
 
 @pytest.mark.parametrize("max_mutations", [0, 3, 60])
