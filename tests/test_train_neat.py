@@ -153,3 +153,15 @@ def test_random_layouts_one_per_env_of_each_genome(tmp_path):
         other.load_state(tmp_path / "ck.pkl")
     with pytest.raises(ValueError, match="layouts"):
         NeatTrainer(scn, cfg, [0], envs_per_genome=2, layouts=layouts)
+
+
+def test_many_compiled_trainers_in_one_process(monkeypatch):
+    """An R_min sweep builds one trainer per scenario in one process; each compiles the fused rollout."""
+    import torch._dynamo
+
+    monkeypatch.setattr(torch._dynamo.config, "recompile_limit", 1)
+    for r in (0.0, 1.0):
+        scn, cfg = small(pop=4, rmin=r)
+        trainer = NeatTrainer(scn, cfg, [0], compile=True)
+        fitness, _ = trainer.evaluator.evaluate(trainer.populations[0].ask())
+        assert torch.isfinite(fitness).all()

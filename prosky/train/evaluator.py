@@ -7,6 +7,9 @@ import torch
 from ..neat.compile_population import PopulationModule, population_forward
 from ..sim import UavNomaEnv
 
+#: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
+RECOMPILE_LIMIT = 256
+
 
 class PopulationEvaluator:
     """Evaluates N genomes x E envs each in `env` (which holds N * E envs, genome-major).
@@ -81,6 +84,10 @@ class PopulationEvaluator:
                 total_se = total_se + out.se.sum(-1)
             return state, alpha, obs, total_r, total_se
 
+        # Every trainer and every capacity growth compiles this same code object anew (the scenario's
+        # constants are baked in), so a process that trains several scenarios, like an R_min sweep,
+        # passes dynamo's default limit of 8 graphs per code object: allow many more.
+        torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
         self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False)
         self._fused_spec = key
         return self._fused
