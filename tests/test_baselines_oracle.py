@@ -15,14 +15,7 @@ from prosky.baselines.static import static_optimum
 from prosky.sim import Scenario, UavNomaEnv, presets, rollout
 from prosky.sim.noma import make_clusters, spectral_efficiency, user_shares
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """Small tensors: one intra-op thread is faster and immune to oversubscription (restored after)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _pair_clusters(n: int):

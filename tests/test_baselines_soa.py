@@ -5,19 +5,11 @@ from __future__ import annotations
 import math
 
 import pytest
-import torch
 
 from prosky.baselines.soa import soa, soa_position
 from prosky.sim import presets
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """Small tensors: one intra-op thread is faster and immune to oversubscription (restored after)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 PUBLISHED_SOA = {0.0: 23.08, 0.5: 22.88, 1.0: 22.58, 1.5: 22.13, 2.0: 21.42, 2.5: 20.22}
 
