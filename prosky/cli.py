@@ -11,7 +11,8 @@ from pathlib import Path
 
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
-                 "scenario": "--scenario", "num_users": "--num-users"}
+                 "scenario": "--scenario", "num_users": "--num-users",
+                 "observation": "--observation"}
 
 
 class CliError(Exception):
@@ -75,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--seed", type=int, default=0)
     neat.add_argument("--seeds", type=positive_int, default=1,
                       help="K independent populations (seeds seed..seed+K-1) in one batched evaluation")
+    neat.add_argument("--observation", choices=("reference_code", "paper"), default=None,
+                      help="the networks' inputs (default: the scenario's; reference_code: the published "
+                           "11 raw numbers, paper: the per-user state scaled to O(1))")
     neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
     neat.add_argument("--envs-per-genome", type=positive_int, default=1,
                       help="E envs per genome; fitness is the mean over them")
@@ -116,6 +120,8 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
         overrides["power_dbm"] = args.power_dbm
     if args.rmin is not None:
         overrides["rmin"] = args.rmin
+    if getattr(args, "observation", None) is not None:
+        overrides["observation"] = args.observation
     try:
         if base is not None:
             return base.replace(**overrides)

@@ -165,3 +165,27 @@ def test_many_compiled_trainers_in_one_process(monkeypatch):
         trainer = NeatTrainer(scn, cfg, [0], compile=True)
         fitness, _ = trainer.evaluator.evaluate(trainer.populations[0].ask())
         assert torch.isfinite(fitness).all()
+
+
+def test_cli_observation_option_trains_on_scaled_inputs(tmp_path, capsys):
+    """--observation paper swaps the published raw inputs for the scaled ones; the champion records it."""
+    import json
+
+    from prosky.cli import main
+    from prosky.train.champion import load_champion
+
+    logdir = tmp_path / "run"
+    argv = ["train", "neat", "--generations", "1", "--pop-size", "4", "--observation", "paper",
+            "--logdir", str(logdir), "--compile", "off", "--no-progress", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["env_steps"] == 4 * 300
+    module, meta = load_champion(logdir / "champion.pt")
+    assert meta["scenario"]["observation"] == "paper"
+    assert meta["observation"]["layout"] == "paper" and meta["observation"]["dim"] == 17
+    assert module(torch.zeros(1, 17)).shape == (1, 32)
+    assert main(["evaluate", "model", str(logdir / "champion.pt"), "--json"]) == 0
+    with pytest.raises(SystemExit) as e:
+        main(["train", "neat", "--observation", "pixels", "--logdir", str(tmp_path / "bad")])
+    assert e.value.code == 2 and "--observation" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
