@@ -76,8 +76,6 @@ def plan_genome(genome: Any, input_keys: Sequence[int], output_keys: Sequence[in
 
 
 _DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table
-_DISABLED_BITS = 0x7FF8_D15A_B1ED_0001  # a NaN payload that float arithmetic never creates
-_DISABLED = float(np.array(_DISABLED_BITS, np.int64).view(np.float64))
 _CYCLE = "genome: the enabled connections feeding the outputs contain a cycle"
 
 
@@ -136,20 +134,20 @@ def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_ke
     Same pruning, depth, slots and errors as per-genome ``plan_genome`` (the first failing genome
     raises; within a genome a cycle is reported before a missing node gene; unsupported
     activations/aggregations only once every genome's structure checked out). Python touches each
-    connection gene a few times (keys, enabled, weight); the graph work is numpy over all genomes.
+    connection gene once (enabled, then key and weight of the live ones); the graph work is numpy
+    over all genomes.
     """
     P, n_out, n_in = len(genomes), len(output_keys), len(input_keys)
+    # Two Python passes over the connection genes keep the enabled ones' keys and weights; the rest of
+    # the work sees only live edges (late in a run most genes are disabled: about 8 of 345 per genome
+    # in the published experiment).
     conns = [g.connections for g in genomes]
-    counts = np.fromiter(map(len, conns), np.int64, P)
+    keys = [[k for k, c in cs.items() if c.enabled] for cs in conns]
+    counts = np.fromiter(map(len, keys), np.int64, P)
     E = int(counts.sum())
-    src = np.fromiter([a for cs in conns for a, _ in cs], np.int64, E)
-    dst = np.fromiter([b for cs in conns for _, b in cs], np.int64, E)
-    # One pass for weight and enabled: a disabled gene reads as a NaN with a payload that no float
-    # arithmetic produces (only the bit pattern is compared, so real NaN weights stay weights).
-    off = _DISABLED
-    weight = np.fromiter([c.weight if c.enabled else off for cs in conns for c in cs.values()],
-                         np.float64, E)
-    enabled = weight.view(np.int64) != _DISABLED_BITS
+    weight = np.fromiter([c.weight for cs in conns for c in cs.values() if c.enabled], np.float64, E)
+    src = np.fromiter([a for ks in keys for a, _ in ks], np.int64, E)
+    dst = np.fromiter([b for ks in keys for _, b in ks], np.int64, E)
     gid = np.repeat(np.arange(P, dtype=np.int64), counts)
     in_keys, out_keys = np.array(input_keys, np.int64), np.array(output_keys, np.int64)
     bounds = np.concatenate([in_keys, out_keys] + ([src.min(keepdims=True), src.max(keepdims=True),
@@ -160,9 +158,9 @@ def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_ke
     column = _KeyMap(in_keys, np.arange(n_in, dtype=np.int64), lo, span)
     src_col = column(src)
     from_input = src_col >= 0
-    live = enabled  # a connection into an input never reaches a required node: no need to drop it
-    hsel = np.flatnonzero(live & ~from_input)  # hidden edges: non-input source
-    isel = np.flatnonzero(live & from_input)
+    # (a connection into an input never reaches a required node: no need to drop it)
+    hsel = np.flatnonzero(~from_input)  # hidden edges: non-input source
+    isel = np.flatnonzero(from_input)
     hs, hd, hg = src[hsel], dst[hsel], gid[hsel]
 
     # Node codes g * U + u, u = the rank of the key among the output and hidden-edge keys.
