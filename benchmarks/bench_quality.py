@@ -28,6 +28,7 @@ import torch
 
 from prosky.baselines.oracle import episode_bound_gbps
 from prosky.sim import presets
+from prosky.sim.observation import OBSERVATIONS
 from prosky.train.neat_trainer import NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
 
@@ -49,11 +50,10 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
         yield {"rmin": r, "observation": observation, "pop_size": config.neat.pop_size, "seeds": seeds,
-               "first_seed": first_seed,
-               "generations": gen, "rates": rates, "mean_gbps": mean, "std_gbps": statistics.pstdev(rates),
-               "min_gbps": min(rates), "max_gbps": max(rates), "published_gbps": PUBLISHED.get(r),
-               "episode_bound_gbps": bound, "mean_fraction_of_bound": mean / bound if bound else None,
-               "train_s": train_s}
+               "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
+               "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
+               "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
+               "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s}
 
 
 def main() -> None:
@@ -64,7 +64,7 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=1000)
     ap.add_argument("--pop-size", type=int, default=None, help="default: the published config's 50")
     ap.add_argument("--marks", type=int, nargs="*", default=[], help="also score the champions here")
-    ap.add_argument("--observation", choices=("reference_code", "paper"), default="reference_code")
+    ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
@@ -85,6 +85,7 @@ def main() -> None:
                   f"{row['episode_bound_gbps']:.3f} | {row['mean_fraction_of_bound']:.4f} | "
                   f"{row['train_s']:.0f} |", flush=True)
             out.write_text(json.dumps({"rows": rows, "loadavg": os.getloadavg()}, indent=1))
+
 
 if __name__ == "__main__":
     main()

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--seed", type=int, default=0)
     neat.add_argument("--seeds", type=positive_int, default=1,
                       help="K independent populations (seeds seed..seed+K-1) in one batched evaluation")
-    neat.add_argument("--observation", choices=("reference_code", "paper"), default=None,
+    neat.add_argument("--observation", default=None,
                       help="the networks' inputs (default: the scenario's; reference_code: the published "
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
     neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")

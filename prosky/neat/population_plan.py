@@ -133,8 +133,8 @@ def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_ke
 
     Same pruning, depth, slots and errors as per-genome ``plan_genome`` (the first failing genome
     raises; within a genome a cycle is reported before a missing node gene; unsupported
-    activations/aggregations only once every genome's structure checked out). Python touches each
-    connection gene once (enabled, then key and weight of the live ones); the graph work is numpy
+    activations/aggregations only once every genome's structure checked out). Python reads each
+    connection gene twice (for the enabled keys, then the enabled weights); the graph work is numpy
     over all genomes.
     """
     P, n_out, n_in = len(genomes), len(output_keys), len(input_keys)
