@@ -1,7 +1,8 @@
 """The speed bar: the published experiment with our batched trainer against neat-python's own loop.
 
     python benchmarks/bench_neat_vs_neatpython.py [--generations 50] [--np-generations 3] [--full]
-        [--threads 1] [--no-numpy-env] [--late-conns 0] [--out runs/bench_neat_vs_neatpython.json]
+        [--engines tables objects] [--threads 1] [--no-numpy-env] [--late-conns 0]
+        [--out runs/bench_neat_vs_neatpython.json]
 
 The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000 generations.
 
@@ -15,7 +16,9 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   deletions shrink the genomes over a run (352 connections at first, about a dozen by generation 1000 in
   ours), so that overstates neat-python's whole run; the loop is also timed once on copies of its
   population pruned to --late-conns connections, which brackets it from below.
-- ours: `NeatTrainer(presets.reference_code(), neat_config_for(scn), [0], compile=True)`; the first
+- ours: `NeatTrainer(presets.reference_code(), neat_config_for(scn), [0], compile=True, engine=E)` for
+  each NEAT engine E of --engines (tables: the gene-table engine, the default; objects: the reference
+  object engine), interleaved generation by generation; the first
   generation (which includes torch.compile) is timed on its own, then --generations generations split
   into `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). Also compile=False.
   --full also runs the whole 1000-generation experiment end to end (construction and compile included,
@@ -43,7 +46,7 @@ from pathlib import Path
 import torch
 
 from prosky.sim import presets
-from prosky.train.neat_trainer import PUBLISHED_INI, NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, PUBLISHED_INI, NeatTrainer, neat_config_for
 
 HERE = Path(__file__).resolve().parent
 GENERATIONS_FULL = 1000
@@ -131,10 +134,11 @@ class NeatPythonRun:
 class OursRun:
     """Our NeatTrainer with `evaluator.evaluate` wrapped (on the instance) to time the evaluation."""
 
-    def __init__(self, compile: bool, seed: int = 0) -> None:
+    def __init__(self, compile: bool, seed: int = 0, engine: str = "tables") -> None:
         scn = presets.reference_code()
         t0 = time.perf_counter()
-        self.trainer = NeatTrainer(scn, neat_config_for(scn), [seed], compile=compile)
+        self.trainer = NeatTrainer(scn, neat_config_for(scn), [seed], compile=compile, engine=engine)
+        self.engine = engine
         self.init_s = time.perf_counter() - t0
         self.compile = compile
         self.total_s: list[float] = []
@@ -194,14 +198,16 @@ def run(args) -> dict:
     np_runs = {k: NeatPythonRun(neat, k, seed=args.seed) for k in kinds} if neat else {}
 
     ours = {}
-    for compile in (True, False):
-        r = OursRun(compile, seed=args.seed)
-        t0 = time.perf_counter()
-        r.trainer.step()  # first generation: includes torch.compile with compile=True
-        r.first_s = time.perf_counter() - t0
-        r.eval_s.clear()
-        ours[compile] = r
-        print(f"ours compile={compile}: construction {r.init_s:.2f} s, first generation {r.first_s:.2f} s")
+    for engine in args.engines:
+        for compile in (True, False):
+            r = OursRun(compile, seed=args.seed, engine=engine)
+            t0 = time.perf_counter()
+            r.trainer.step()  # first generation: includes torch.compile with compile=True
+            r.first_s = time.perf_counter() - t0
+            r.eval_s.clear()
+            name = f"{engine}, {'compile' if compile else 'eager'}"
+            ours[name] = r
+            print(f"ours {name}: construction {r.init_s:.2f} s, first generation {r.first_s:.2f} s")
 
     rounds = max(args.np_generations, 1)
     for i, n_ours in enumerate(_chunks(args.generations, rounds)):
@@ -212,26 +218,27 @@ def run(args) -> dict:
             for _ in range(n_ours):
                 r.step()
         done = ", ".join(f"np/{k} {1e3 * r.total_s[-1]:.0f} ms" for k, r in np_runs.items() if r.total_s)
-        print(f"round {i + 1}/{rounds}: {done}; ours compile {1e3 * ours[True].total_s[-1]:.0f} ms, "
-              f"eager {1e3 * ours[False].total_s[-1]:.0f} ms (last generation)")
+        mine = ", ".join(f"{k} {1e3 * r.total_s[-1]:.0f} ms" for k, r in ours.items())
+        print(f"round {i + 1}/{rounds}: {done}; ours {mine} (last generation)")
 
-    full = None
-    if args.full:
+    full = {}
+    for engine in args.engines if args.full else []:
         torch._dynamo.reset()  # compile again in this process (inductor's on-disk cache still applies)
         graphs0 = graphs_compiled()
         t0 = time.perf_counter()
         scn = presets.reference_code()
-        tr = NeatTrainer(scn, neat_config_for(scn), [args.seed], compile=True)
+        tr = NeatTrainer(scn, neat_config_for(scn), [args.seed], compile=True, engine=engine)
         tr.run(GENERATIONS_FULL)
-        full = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
-                "graphs_compiled": graphs_compiled() - graphs0,
-                "best_fitness_last": tr.history[-1]["charts/best_fitness"],
-                "mean_connections_last": tr.history[-1]["neat/mean_connections"]}
-        print(f"full run: {GENERATIONS_FULL} generations in {full['wall_s']:.1f} s, "
-              f"{full['graphs_compiled']} graphs compiled")
+        f = full[engine] = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
+                            "graphs_compiled": graphs_compiled() - graphs0,
+                            "best_fitness_last": tr.history[-1]["charts/best_fitness"],
+                            "mean_connections_last": tr.history[-1]["neat/mean_connections"]}
+        print(f"full run, {engine}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s, "
+              f"{f['graphs_compiled']} graphs compiled")
 
     # neat-python's loop on genomes as small as they get late in a run (the deletions shrink them)
-    late_conns = args.late_conns or (round(full["mean_connections_last"]) if full else 12)
+    last = [f["mean_connections_last"] for f in full.values()]
+    late_conns = args.late_conns or (round(last[0]) if last else 12)
     late = {}
     for k, r in np_runs.items():
         late[k] = min(r.eval_pruned(late_conns, seed=i) for i in range(2))
@@ -258,14 +265,15 @@ def run(args) -> dict:
               "late_conns": late_conns, "late_eval_ms": 1e3 * late[k],
               "late_projected_1000_eval_s": G * late[k]}
         res["neat_python"][k] = s
-    for compile, r in ours.items():
+    for name, r in ours.items():
         s = _summary(r.total_s, r.eval_s)
-        s |= {"compile": compile, "construction_s": r.init_s, "first_generation_s": r.first_s,
+        s |= {"compile": r.compile, "engine": r.engine, "construction_s": r.init_s,
+              "first_generation_s": r.first_s,
               "mean_connections": statistics.fmean(r.connections), "fused_rebuilds": sum(r.rebuilds),
               "recompiles": sum(r.compiles),
               "recompile_generation_s": [t for t, c in zip(r.total_s, r.compiles, strict=True) if c],
               "projected_1000_s": r.init_s + r.first_s + (G - 1) * s["total_ms_mean"] / 1e3}
-        res["ours"]["compile" if compile else "eager"] = s
+        res["ours"][name] = s
     res["verdict"] = _verdict(res, args.target_s)
     return res
 
@@ -275,8 +283,9 @@ def _verdict(res: dict, target_s: float) -> dict:
     base = res["neat_python"].get("math")
     out: dict = {"target_s": target_s}
     for name, o in res["ours"].items():
-        ours_run_s = res["full"]["wall_s"] if (res["full"] and name == "compile") else o["projected_1000_s"]
-        v = {"ours_1000_s": ours_run_s, "ours_1000_measured": bool(res["full"] and name == "compile"),
+        measured = o["compile"] and o["engine"] in res["full"]
+        ours_run_s = res["full"][o["engine"]]["wall_s"] if measured else o["projected_1000_s"]
+        v = {"ours_1000_s": ours_run_s, "ours_1000_measured": measured,
              "target_met": ours_run_s <= target_s}
         if base:
             v |= {"eval_ratio": base["eval_ms_mean"] / o["eval_ms_mean"],
@@ -313,9 +322,8 @@ def markdown(res: dict) -> str:
                      f"{s['total_ms_mean']:.1f} ({s['total_ms_median']:.1f}, {s['total_ms_max']:.0f}) | "
                      f"{s['first_generation_s']:.2f} | {s['projected_1000_s']:.1f} (projected) | "
                      f"{s['mean_connections']:.0f} |")
-    if res["full"]:
-        f = res["full"]
-        lines.append(f"| ours, compile, whole run | {f['generations']} | - | - | "
+    for engine, f in res["full"].items():
+        lines.append(f"| ours, {engine}, compile, whole run | {f['generations']} | - | - | "
                      f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
                      f"{f['mean_connections_last']:.0f} (last) |")
     lines.append("")
@@ -328,8 +336,8 @@ def markdown(res: dict) -> str:
             lines.append(f"- ours {name}: {o['recompiles']} recompile(s) during the {o['generations']} timed "
                          f"generations ({o['fused_rebuilds']} fused-rollout rebuilds), costing "
                          + ", ".join(f"{t:.1f}" for t in o["recompile_generation_s"]) + " s"
-                         + (f"; the whole run compiled {res['full']['graphs_compiled']} graphs"
-                            if res["full"] else ""))
+                         + (f"; the whole run compiled {res['full'][o['engine']]['graphs_compiled']} graphs"
+                            if o["engine"] in res["full"] else ""))
         if "eval_ratio" in x:
             lines.append(
                 f"- ours {name}: neat-python eval / ours eval = {x['eval_ratio']:.1f}x, total / total = "
@@ -363,6 +371,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--late-conns", type=int, default=0,
                     help="connections per genome of the pruned late-run neat-python row (0: with --full our "
                          "run's last mean, else 12, about where our 1000-generation run ends)")
+    ap.add_argument("--engines", nargs="+", choices=list(ENGINES), default=["tables"],
+                    help="our NEAT engines to time (side by side)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench_neat_vs_neatpython.json")
     args = ap.parse_args(argv)

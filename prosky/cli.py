@@ -80,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the networks' inputs (default: the scenario's; reference_code: the published "
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
     neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
+    neat.add_argument("--engine", choices=("tables", "objects"), default="tables",
+                      help="NEAT engine: gene tables bred with numpy (fast), or the object engine (the "
+                           "reference, drawing random numbers as neat-python does); same rules, so a "
+                           "seed gives a different but equally distributed run in each")
     neat.add_argument("--envs-per-genome", type=positive_int, default=1,
                       help="E envs per genome; fitness is the mean over them")
     neat.add_argument("--random-layouts", action="store_true",

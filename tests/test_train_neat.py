@@ -11,7 +11,7 @@ import torch
 from prosky.neat import compile_genome
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
-from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
 TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
         "charts/SPS", "neat/species", "neat/mean_nodes", "neat/mean_connections")
@@ -26,18 +26,20 @@ def genome_state(trainer: NeatTrainer) -> list:
     """Every population's genomes as comparable tuples."""
     out = []
     for pop in trainer.populations:
-        for g in pop.ask():
+        for g in pop.genomes():
             out.append((g.key, sorted((k, n.bias, n.response, n.activation) for k, n in g.nodes.items()),
                         sorted((k, c.weight, c.enabled) for k, c in g.connections.items())))
     return out
 
 
-def test_fitness_is_mean_episode_reward_of_each_genome():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_fitness_is_mean_episode_reward_of_each_genome(engine):
     scn, cfg = small(pop=6)
-    trainer = NeatTrainer(scn, cfg, [3])
-    genomes = trainer.populations[0].ask()
-    fitness, mean_se = trainer.evaluator.evaluate(genomes)
-    for g, f, se in zip(genomes, fitness.tolist(), mean_se.tolist(), strict=True):
+    trainer = NeatTrainer(scn, cfg, [3], engine=engine)
+    for _ in range(3):  # bred genomes too
+        trainer.step()
+    fitness, mean_se = trainer.evaluator.evaluate(trainer.populations[0].ask())
+    for g, f, se in zip(trainer.populations[0].genomes(), fitness.tolist(), mean_se.tolist(), strict=True):
         env = UavNomaEnv(scn, num_envs=1)
         res = rollout(env, champion_policy(compile_genome(g, cfg)))
         assert res.mean_reward[0].item() == pytest.approx(f, rel=1e-5)
@@ -66,13 +68,17 @@ def test_seeds_batched_equal_independent_runs():
     assert both.populations[1].best_genome.fitness == pytest.approx(alone.populations[0].best_genome.fitness)
 
 
-def test_resume_equals_uninterrupted(tmp_path):
+@pytest.mark.parametrize("engine", ENGINES)
+def test_resume_equals_uninterrupted(tmp_path, engine):
     scn, cfg = small(pop=8)
-    straight = NeatTrainer(scn, cfg, [2])
+    straight = NeatTrainer(scn, cfg, [2], engine=engine)
     straight.run(4)
-    first = NeatTrainer(scn, cfg, [2])
+    first = NeatTrainer(scn, cfg, [2], engine=engine)
     first.run(2, checkpoint_every=1, checkpoint_path=tmp_path / "ck.pkl")
-    resumed = NeatTrainer(scn, cfg, [2])
+    other = NeatTrainer(scn, cfg, [2], engine=next(e for e in ENGINES if e != engine))
+    with pytest.raises(ValueError, match=f"--resume: the checkpoint was made with --engine {engine}"):
+        other.load_state(tmp_path / "ck.pkl")
+    resumed = NeatTrainer(scn, cfg, [2], engine=engine)
     resumed.load_state(tmp_path / "ck.pkl")
     assert resumed.generation == 2
     resumed.run(4)
@@ -139,9 +145,8 @@ def test_random_layouts_one_per_env_of_each_genome(tmp_path):
     assert layouts.shape == (3, 4, 2) and bool((layouts == layouts.round()).all())
     trainer = NeatTrainer(scn, cfg, [0], envs_per_genome=3, layouts=layouts)
     assert torch.equal(trainer.env.users[5], layouts[2])  # genome 1, env 2
-    genomes = trainer.populations[0].ask()
-    fitness, _ = trainer.evaluator.evaluate(genomes)
-    net = compile_genome(genomes[1], cfg)
+    fitness, _ = trainer.evaluator.evaluate(trainer.populations[0].ask())
+    net = compile_genome(trainer.populations[0].genomes()[1], cfg)
     per_layout = []
     for e in range(3):
         env = UavNomaEnv(scn, num_envs=1, users=layouts[e])
@@ -189,3 +194,23 @@ def test_cli_observation_option_trains_on_scaled_inputs(tmp_path, capsys):
         main(["train", "neat", "--observation", "pixels", "--logdir", str(tmp_path / "bad")])
     assert e.value.code == 2 and "--observation" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_cli_engine_option(tmp_path, capsys):
+    """--engine objects trains with the reference engine (recorded in the hyperparameters); a bad name
+    exits 2 naming --engine and leaves no run folder."""
+    import json
+
+    from prosky.cli import main
+
+    logdir = tmp_path / "objects"
+    argv = ["train", "neat", "--generations", "2", "--pop-size", "6", "--compile", "off", "--no-progress",
+            "--json", "--engine", "objects", "--logdir", str(logdir)]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["generations"] == 2 and (logdir / "champion.pt").is_file()
+    bad = tmp_path / "bad"
+    with pytest.raises(SystemExit) as e:
+        main(argv[:-3] + ["bogus", "--logdir", str(bad)])
+    assert e.value.code == 2 and "--engine" in capsys.readouterr().err
+    assert not bad.exists()

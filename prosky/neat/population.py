@@ -49,11 +49,82 @@ def _gc_paused() -> Iterator[None]:
             gc.enable()
 
 
+def checked_fitnesses(keys: Sequence[int], fitnesses: Sequence[float]) -> list[float]:
+    """The fitnesses as floats, one per genome key; a clear error for a wrong count or a bad value."""
+    if len(fitnesses) != len(keys):
+        raise ValueError(f"got {len(fitnesses)} fitnesses for {len(keys)} genomes")
+    values = []
+    for key, f in zip(keys, fitnesses, strict=True):
+        try:
+            v = float(f)
+        except (TypeError, ValueError):
+            raise ValueError(f"fitness of genome {key} is {f!r}, not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"fitness of genome {key} is {v!r}; fitness must be finite")
+        values.append(v)
+    return values
+
+
 class CompleteExtinctionException(Exception):
     """Every species stagnated and ``reset_on_extinction`` is False."""
 
 
-class Population:
+class AskTellLoop:
+    """What both NEAT engines share: reporters, pickling without them, ``run``, checkpoints."""
+
+    reporters: ReporterSet
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["reporters"] = None  # reporters may hold files or writers; re-add after restore
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.reporters = ReporterSet()
+
+    def add_reporter(self, reporter: Reporter) -> None:
+        """Register a reporter."""
+        self.reporters.add(reporter)
+
+    def remove_reporter(self, reporter: Reporter) -> None:
+        """Unregister a reporter."""
+        self.reporters.remove(reporter)
+
+    def run(self, evaluate: Callable[[list[Genome]], Sequence[float]],
+            generations: int | None = None) -> Genome | None:
+        """Up to ``generations`` ask/evaluate/tell rounds (None: until solved); returns best_genome.
+
+        ``evaluate(genomes)`` returns their fitnesses in order (unlike neat-python's
+        ``fitness_function(genome_items, config)``, which assigns them).
+        """
+        if self.config.neat.no_fitness_termination and generations is None:
+            raise ValueError("cannot run without a generation limit when no_fitness_termination is set")
+        k = 0
+        while not self.done and (generations is None or k < generations):
+            k += 1
+            genomes = self.ask()
+            self.tell(evaluate(genomes))
+        if self.config.neat.no_fitness_termination and self.best_genome is not None:
+            self.reporters.found_solution(self.config, self.generation, self.best_genome)
+        return self.best_genome
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Checkpoint everything (config, genomes, species, innovations, RNG) atomically to path."""
+        from prosky.neat.checkpoint import save_checkpoint
+
+        save_checkpoint(self, path)
+
+    @classmethod
+    def restore(cls, path: str | os.PathLike[str]) -> AskTellLoop:
+        """Load a checkpoint written by ``save``; continuing it equals the run that never stopped
+        (the file holds whichever engine's population was saved)."""
+        from prosky.neat.checkpoint import load_checkpoint
+
+        return load_checkpoint(path)
+
+
+class Population(AskTellLoop):
     """A NEAT population: genomes, species, innovation state and RNG, advanced by ask/tell."""
 
     def __init__(self, config: Config, seed: int | None = None) -> None:
@@ -77,22 +148,14 @@ class Population:
         self.done = False
         self._started = False
 
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["reporters"] = None  # reporters may hold files or writers; re-add after restore
-        return state
+    def genomes(self) -> list[Genome]:
+        """The current generation's genomes, in ``ask()`` order (the table engine has the same method)."""
+        return list(self.population.values())
 
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self.reporters = ReporterSet()
-
-    def add_reporter(self, reporter: Reporter) -> None:
-        """Register a reporter."""
-        self.reporters.add(reporter)
-
-    def remove_reporter(self, reporter: Reporter) -> None:
-        """Unregister a reporter."""
-        self.reporters.remove(reporter)
+    def sizes(self) -> tuple[list[int], list[int]]:
+        """(node genes, enabled connection genes) of each genome, in ``ask()`` order."""
+        sizes = [g.size() for g in self.population.values()]
+        return [n for n, _ in sizes], [c for _, c in sizes]
 
     def ask(self) -> list[Genome]:
         """The current generation's genomes, in a stable order (the order ``tell`` expects)."""
@@ -106,17 +169,7 @@ class Population:
         if self.done:
             raise RuntimeError("population is done (fitness threshold reached); no further generations")
         genomes = self.ask()
-        if len(fitnesses) != len(genomes):
-            raise ValueError(f"got {len(fitnesses)} fitnesses for {len(genomes)} genomes")
-        values = []
-        for g, f in zip(genomes, fitnesses, strict=True):
-            try:
-                v = float(f)
-            except (TypeError, ValueError):
-                raise ValueError(f"fitness of genome {g.key} is {f!r}, not a number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"fitness of genome {g.key} is {v!r}; fitness must be finite")
-            values.append(v)
+        values = checked_fitnesses([g.key for g in genomes], fitnesses)
         best = genomes[0]
         for g, v in zip(genomes, values, strict=True):
             g.fitness = v
@@ -150,34 +203,3 @@ class Population:
         self.reporters.end_generation(cfg, self.population, self.species)
         self.generation += 1
         self._started = False
-
-    def run(self, evaluate: Callable[[list[Genome]], Sequence[float]],
-            generations: int | None = None) -> Genome | None:
-        """Up to ``generations`` ask/evaluate/tell rounds (None: until solved); returns best_genome.
-
-        ``evaluate(genomes)`` returns their fitnesses in order (unlike neat-python's
-        ``fitness_function(genome_items, config)``, which assigns them).
-        """
-        if self.config.neat.no_fitness_termination and generations is None:
-            raise ValueError("cannot run without a generation limit when no_fitness_termination is set")
-        k = 0
-        while not self.done and (generations is None or k < generations):
-            k += 1
-            genomes = self.ask()
-            self.tell(evaluate(genomes))
-        if self.config.neat.no_fitness_termination and self.best_genome is not None:
-            self.reporters.found_solution(self.config, self.generation, self.best_genome)
-        return self.best_genome
-
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Checkpoint everything (config, genomes, species, innovations, RNG) atomically to path."""
-        from prosky.neat.checkpoint import save_checkpoint
-
-        save_checkpoint(self, path)
-
-    @classmethod
-    def restore(cls, path: str | os.PathLike[str]) -> Population:
-        """Load a checkpoint written by ``save``; continuing it equals the run that never stopped."""
-        from prosky.neat.checkpoint import load_checkpoint
-
-        return load_checkpoint(path)

@@ -75,6 +75,53 @@ def plan_genome(genome: Any, input_keys: Sequence[int], output_keys: Sequence[in
     return _Plan(hidden, max(depth.values()), fan_in, {n: incoming.get(n, []) for n in depth})
 
 
+class _ObjectGenomes:
+    """Object-engine genomes as ``plan_population`` reads them (a table engine's ``GenomeRows`` reads
+    the same way from its arrays)."""
+
+    def __init__(self, genomes: Sequence[Any]) -> None:
+        self.genomes = genomes
+
+    def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(enabled connections per genome [P], source [E], target [E], weight [E]), genome-major.
+
+        Two Python passes over the connection genes keep the enabled ones' keys and weights; the rest
+        of the work sees only live edges (late in a run most genes are disabled: about 8 of 345 per
+        genome in the published experiment)."""
+        conns = [g.connections for g in self.genomes]
+        keys = [[k for k, c in cs.items() if c.enabled] for cs in conns]
+        counts = np.fromiter(map(len, keys), np.int64, len(conns))
+        E = int(counts.sum())
+        weight = np.fromiter([c.weight for cs in conns for c in cs.values() if c.enabled], np.float64, E)
+        src = np.fromiter([a for ks in keys for a, _ in ks], np.int64, E)
+        dst = np.fromiter([b for ks in keys for _, b in ks], np.int64, E)
+        return counts, src, dst, weight
+
+    def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
+        """(found, bias, response, activation id, aggregation id) of node ``keys[i]`` of genome ``p[i]``;
+        ids are -1 where the name is not in act_id / agg_id."""
+        nodes = [g.nodes for g in self.genomes]
+        genes = [nodes[a].get(k) for a, k in zip(p.tolist(), keys.tolist(), strict=True)]
+        found = np.fromiter((ng is not None for ng in genes), bool, len(genes))
+        genes = [ng for ng in genes if ng is not None] if not found.all() else genes
+        M = len(found)
+        out = [np.zeros(M), np.ones(M), np.full(M, -1, np.int64), np.full(M, -1, np.int64)]
+        at = np.flatnonzero(found)
+        acts, aggs = {ng.activation for ng in genes}, {ng.aggregation for ng in genes}
+        out[0][at] = np.fromiter([ng.bias for ng in genes], np.float64, len(genes))
+        out[1][at] = np.fromiter([ng.response for ng in genes], np.float64, len(genes))
+        out[2][at] = (act_id.get(next(iter(acts)), -1) if len(acts) == 1 else
+                      np.fromiter([act_id.get(ng.activation, -1) for ng in genes], np.int64, len(genes)))
+        out[3][at] = (agg_id.get(next(iter(aggs)), -1) if len(aggs) == 1 else
+                      np.fromiter([agg_id.get(ng.aggregation, -1) for ng in genes], np.int64, len(genes)))
+        return (found, *out)
+
+    def node_names(self, p: int, key: int) -> tuple[str, str]:
+        """(activation, aggregation) of node ``key`` of genome ``p``."""
+        ng = self.genomes[p].nodes[key]
+        return ng.activation, ng.aggregation
+
+
 _DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table
 _CYCLE = "genome: the enabled connections feeding the outputs contain a cycle"
 
@@ -137,17 +184,10 @@ def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_ke
     connection gene twice (for the enabled keys, then the enabled weights); the graph work is numpy
     over all genomes.
     """
+    source = genomes if hasattr(genomes, "enabled_edges") else _ObjectGenomes(genomes)
     P, n_out, n_in = len(genomes), len(output_keys), len(input_keys)
-    # Two Python passes over the connection genes keep the enabled ones' keys and weights; the rest of
-    # the work sees only live edges (late in a run most genes are disabled: about 8 of 345 per genome
-    # in the published experiment).
-    conns = [g.connections for g in genomes]
-    keys = [[k for k, c in cs.items() if c.enabled] for cs in conns]
-    counts = np.fromiter(map(len, keys), np.int64, P)
-    E = int(counts.sum())
-    weight = np.fromiter([c.weight for cs in conns for c in cs.values() if c.enabled], np.float64, E)
-    src = np.fromiter([a for ks in keys for a, _ in ks], np.int64, E)
-    dst = np.fromiter([b for ks in keys for _, b in ks], np.int64, E)
+    counts, src, dst, weight = source.enabled_edges()
+    E = len(src)
     gid = np.repeat(np.arange(P, dtype=np.int64), counts)
     in_keys, out_keys = np.array(input_keys, np.int64), np.array(output_keys, np.int64)
     bounds = np.concatenate([in_keys, out_keys] + ([src.min(keepdims=True), src.max(keepdims=True),
@@ -222,37 +262,29 @@ def plan_population(genomes: Sequence[Any], input_keys: Sequence[int], output_ke
     slot = np.full(n_nodes + 1, -1, np.int64)
     slot[out_i] = np.tile(np.arange(n_out, dtype=np.int64), P)
     slot[hid_i] = n_out + np.arange(len(hid_i), dtype=np.int64) - hid_first[hid_p]
-    hidden_keys = uk[node_code[hid_i] % U].tolist()
 
     # Node genes in (genome, slot) order.
-    genes: list[Any] = []
-    outs = list(output_keys)
-    bounds_l = np.append(hid_first, len(hid_i)).tolist()
-    for p, g in enumerate(genomes):
-        if p in bad:
-            raise ValueError(_CYCLE)
-        get = g.nodes.__getitem__
-        try:
-            genes += map(get, outs)
-            genes += map(get, hidden_keys[bounds_l[p]: bounds_l[p + 1]])
-        except KeyError as e:
-            raise ValueError(f"genome: connection references node {e.args[0]}, which has no node gene"
-                             ) from None
-    acts, aggs = {ng.activation for ng in genes}, {ng.aggregation for ng in genes}
-    if not (acts <= act_id.keys() and aggs <= agg_id.keys()):
-        keys = [k for p in range(P) for k in outs + hidden_keys[bounds_l[p]: bounds_l[p + 1]]]
-        n, ng = next((k, ng) for k, ng in zip(keys, genes, strict=True)
-                     if ng.activation not in act_id or ng.aggregation not in agg_id)
-        raise ValueError(f"genome: node {n} uses {ng.activation}/{ng.aggregation}, "
-                         "not among the config's activation/aggregation options")
-    M = len(genes)
-    act = (np.full(M, act_id[next(iter(acts))], np.int64) if len(acts) == 1 else
-           np.fromiter([act_id[ng.activation] for ng in genes], np.int64, M))
-    agg = (np.full(M, agg_id[next(iter(aggs))], np.int64) if len(aggs) == 1 else
-           np.fromiter([agg_id[ng.aggregation] for ng in genes], np.int64, M))
-    bias = np.fromiter([ng.bias for ng in genes], np.float64, M)
-    response = np.fromiter([ng.response for ng in genes], np.float64, M)
+    gene_p = np.repeat(np.arange(P, dtype=np.int64), n_out + hid_n)
+    outs = np.array(output_keys, np.int64)
+    gene_key = np.empty(len(gene_p), np.int64)
     offset = np.arange(P, dtype=np.int64) * n_out + hid_first  # first gene of each genome
+    gene_key[(offset[:, None] + np.arange(n_out)).reshape(-1)] = np.tile(outs, P)
+    gene_key[offset[hid_p] + n_out + np.arange(len(hid_i)) - hid_first[hid_p]] = uk[node_code[hid_i] % U]
+    found, bias, response, act, agg = source.node_genes(gene_p, gene_key, act_id, agg_id)
+    missing = np.flatnonzero(~found)
+    failing = sorted(bad | ({int(gene_p[missing[0]])} if len(missing) else set()))
+    if failing:
+        if failing[0] in bad:
+            raise ValueError(_CYCLE)
+        raise ValueError(f"genome: connection references node {int(gene_key[missing[0]])}, which has no node "
+                         "gene")
+    unsupported = np.flatnonzero((act < 0) | (agg < 0))
+    if len(unsupported):
+        i = int(unsupported[0])
+        a, g = source.node_names(int(gene_p[i]), int(gene_key[i]))
+        raise ValueError(f"genome: node {int(gene_key[i])} uses {a}/{g}, "
+                         "not among the config's activation/aggregation options")
+    M = len(gene_p)
     gene_node = np.empty(M, np.int64)
     gene_node[(offset[:, None] + np.arange(n_out)).reshape(-1)] = out_i
     gene_node[offset[hid_p] + slot[hid_i]] = hid_i

@@ -66,6 +66,44 @@ def adjust_spawn_exact(amounts: list[int], pop_size: int, min_species_size: int)
     return amounts
 
 
+def species_spawns(species_set: SpeciesSet, stagnation: Stagnation, config: ReproductionConfig,
+                   pop_size: int, generation: int, reporters: ReporterSet) -> list[tuple[Species, int]]:
+    """The surviving species and how many genomes each spawns ([] when every species stagnated).
+
+    neat-python's order: stagnation (reported per species), then (prosky's) culling of the species
+    there is no room for, adjusted fitness per species, spawn amounts made to sum to ``pop_size``.
+    Shared by the object and the table engine.
+    """
+    remaining: list[Species] = []
+    for sid, s, stagnant in stagnation.update(species_set, generation):
+        if stagnant:
+            reporters.species_stagnant(sid, s)
+        else:
+            remaining.append(s)
+    if not remaining:
+        return []
+    elitism = config.elitism
+    min_size = max(config.min_species_size, elitism)
+    room = max(1, pop_size // min_size)
+    if len(remaining) > room:
+        ranked = sorted(remaining, key=lambda s: mean(s.get_fitnesses()), reverse=True)
+        keep = {s.key for s in ranked[:room]}
+        culled = [s.key for s in remaining if s.key not in keep]
+        remaining = [s for s in remaining if s.key in keep]
+        reporters.info(f"Culled {len(culled)} weakest species (no room for more than {room}): {culled}")
+    fitnesses = [f for s in remaining for f in s.get_fitnesses()]
+    min_fitness, max_fitness = min(fitnesses), max(fitnesses)
+    fitness_range = max(1.0, max_fitness - min_fitness)
+    for s in remaining:
+        s.adjusted_fitness = (mean(s.get_fitnesses()) - min_fitness) / fitness_range
+    adjusted = [s.adjusted_fitness for s in remaining]
+    reporters.info(f"Average adjusted fitness: {mean(adjusted):.3f}")
+    previous_sizes = [len(s.members) for s in remaining]
+    spawn_amounts = compute_spawn(adjusted, previous_sizes, pop_size, min_size)  # type: ignore[arg-type]
+    spawn_amounts = adjust_spawn_exact(spawn_amounts, pop_size, min_size)
+    return list(zip(remaining, spawn_amounts, strict=True))
+
+
 class Reproduction:
     """Creates genomes from scratch or from the previous generation's species."""
 
@@ -100,39 +138,14 @@ class Reproduction:
         """The next generation (exactly ``pop_size`` genomes), or {} when every species stagnated."""
         self.tracker.reset_generation()
         self.ancestors = {}
-        remaining: list[Species] = []
-        for sid, s, stagnant in self.stagnation.update(species_set, generation):
-            if stagnant:
-                reporters.species_stagnant(sid, s)
-            else:
-                remaining.append(s)
-        if not remaining:
-            species_set.species = {}
+        spawns = species_spawns(species_set, self.stagnation, self.config, pop_size, generation, reporters)
+        species_set.species = {}
+        if not spawns:
             return {}
         elitism = self.config.elitism
-        min_size = max(self.config.min_species_size, elitism)
-        room = max(1, pop_size // min_size)
-        if len(remaining) > room:
-            ranked = sorted(remaining, key=lambda s: mean(s.get_fitnesses()), reverse=True)
-            keep = {s.key for s in ranked[:room]}
-            culled = [s.key for s in remaining if s.key not in keep]
-            remaining = [s for s in remaining if s.key in keep]
-            reporters.info(f"Culled {len(culled)} weakest species (no room for more than {room}): "
-                           f"{culled}")
-        fitnesses = [m.fitness for s in remaining for m in s.members.values()]
-        min_fitness, max_fitness = min(fitnesses), max(fitnesses)
-        fitness_range = max(1.0, max_fitness - min_fitness)
-        for s in remaining:
-            s.adjusted_fitness = (mean(s.get_fitnesses()) - min_fitness) / fitness_range
-        adjusted = [s.adjusted_fitness for s in remaining]
-        reporters.info(f"Average adjusted fitness: {mean(adjusted):.3f}")
-        previous_sizes = [len(s.members) for s in remaining]
-        spawn_amounts = compute_spawn(adjusted, previous_sizes, pop_size, min_size)  # type: ignore[arg-type]
-        spawn_amounts = adjust_spawn_exact(spawn_amounts, pop_size, min_size)
         new_population: dict[int, Genome] = {}
-        species_set.species = {}
         plan = MutationPlan.of(self.genome_config)
-        for spawn, s in zip(spawn_amounts, remaining, strict=True):
+        for s, spawn in spawns:
             spawn = max(spawn, elitism)
             old_members = list(s.members.items())
             s.members = {}

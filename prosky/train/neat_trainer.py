@@ -11,11 +11,16 @@ import torch
 
 from ..atomic import write_atomic
 from ..neat import Config, Population
+from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
 from ..sim.metrics import energy_efficiency, sum_rate_gbps
 from ..sim.observation import obs_dim
 from .evaluator import PopulationEvaluator
 from .reporting import TrainingReporter
+
+ENGINES = {"tables": TablePopulation, "objects": Population}
+"""NEAT engines: gene tables bred with numpy (the default), or the object engine (the reference, whose
+stream follows neat-python's draw by draw). Same rules; a seed gives a different run in each."""
 
 PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
 
@@ -43,10 +48,12 @@ class NeatTrainer:
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
                  device: str | torch.device = "cpu", compile: bool = False, bound_gbps: float | None = None,
                  reporters: list[TrainingReporter] | None = None,
-                 layouts: torch.Tensor | None = None) -> None:
+                 layouts: torch.Tensor | None = None, engine: str = "tables") -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
         self.scenario, self.config, self.seeds = scenario, config, list(seeds)
-        self.envs_per_genome = envs_per_genome
-        self.populations = [Population(config, seed=s) for s in self.seeds]
+        self.envs_per_genome, self.engine = envs_per_genome, engine
+        self.populations = [ENGINES[engine](config, seed=s) for s in self.seeds]
         self.pop_size = config.neat.pop_size
         n_genomes = self.pop_size * len(self.seeds)
         users = None
@@ -73,8 +80,12 @@ class NeatTrainer:
         """Evaluate and reproduce one generation; returns its metrics."""
         t0 = time.perf_counter()
         per_pop = [pop.ask() for pop in self.populations]
-        genomes = [g for gs in per_pop for g in gs]
+        if self.engine == "tables":
+            genomes = per_pop[0] if len(per_pop) == 1 else RowsStack(per_pop)
+        else:
+            genomes = [g for gs in per_pop for g in gs]
         fitness, mean_se = self.evaluator.evaluate(genomes)  # [K * P], [K * P] summed SE per step
+        sizes = [pop.sizes() for pop in self.populations]  # of the evaluated genomes
         fitness_l = fitness.tolist()
         P = self.pop_size
         rates = sum_rate_gbps(mean_se, self.scenario).tolist()
@@ -87,18 +98,20 @@ class NeatTrainer:
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps
         self.env_steps += steps
-        metrics = self._metrics(fitness_l, best_rate, genomes, steps / dt)
+        metrics = self._metrics(fitness_l, best_rate, sizes, steps / dt)
         self.history.append(metrics)
         for r in self.reporters:
             r.on_metrics(self.generation, metrics)
         return metrics
 
-    def _metrics(self, fitness: list[float], best_rate: list[float], genomes: list, sps: float) -> dict:
-        """Tagged scalars; with K > 1 populations the mean over populations."""
+    def _metrics(self, fitness: list[float], best_rate: list[float], sizes: list, sps: float) -> dict:
+        """Tagged scalars; with K > 1 populations the mean over populations. ``sizes``: each
+        population's (node genes, enabled connections) per genome."""
         P, K = self.pop_size, len(self.populations)
         best = [max(fitness[k * P : (k + 1) * P]) for k in range(K)]
         rate = sum(best_rate) / K
-        enabled = [sum(c.enabled for c in g.connections.values()) for g in genomes]
+        nodes = [n for ns, _ in sizes for n in ns]
+        enabled = [c for _, cs in sizes for c in cs]
         m = {
             "charts/best_fitness": sum(best) / K,
             "charts/mean_fitness": sum(fitness) / len(fitness),
@@ -106,7 +119,7 @@ class NeatTrainer:
             "charts/ee_gbit_per_joule": energy_efficiency(rate, self.scenario),
             "charts/SPS": sps,
             "neat/species": sum(len(p.species.species) for p in self.populations) / K,
-            "neat/mean_nodes": sum(len(g.nodes) for g in genomes) / len(genomes),
+            "neat/mean_nodes": sum(nodes) / len(nodes),
             "neat/mean_connections": sum(enabled) / len(enabled),
         }
         if self.bound_gbps:
@@ -164,6 +177,10 @@ class NeatTrainer:
         if state["envs_per_genome"] != self.envs_per_genome:
             raise ValueError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
                              f"this run {self.envs_per_genome}")
+        if type(state["populations"][0]) is not type(self.populations[0]):
+            engine = next((k for k, v in ENGINES.items() if type(state["populations"][0]) is v), "?")
+            raise ValueError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
+                             f"--engine {self.engine}")
         if state["populations"][0].config != self.config:
             raise ValueError("--resume: the checkpoint's NEAT config (--config / --pop-size) differs")
         same_layouts = (state.get("layouts") is None) == (self.layouts is None) and (

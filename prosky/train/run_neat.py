@@ -48,7 +48,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         train_bound = None if None in bounds else sum(bounds) / len(bounds)
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
     trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
-                          bound_gbps=train_bound, layouts=layouts)
+                          bound_gbps=train_bound, layouts=layouts, engine=args.engine)
     if args.resume:
         trainer.load_state(args.resume)
         if trainer.generation >= args.generations:
@@ -62,7 +62,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
                "generations": args.generations, "pop_size": config.neat.pop_size,
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
-               "config": str(args.config or "published"),
+               "config": str(args.config or "published"), "engine": args.engine,
                "device": str(device), "compile": use_compile, "episode_bound_gbps": bound}
     for r in reporters:
         r.on_start(hparams, args.generations - trainer.generation)

@@ -1,0 +1,278 @@
+"""``TablePopulation``: the NEAT loop of ``prosky.neat.Population`` with the genomes held as gene tables.
+
+Same ask/tell interface, config, species bookkeeping (``Species``, ``SpeciesSet``, ``Stagnation``
+and the spawn rules of ``species_spawns`` are shared with the object engine) and genetic rules;
+crossover, attribute mutation and distances run as array operations over the whole population,
+which makes a generation's breeding cost grow with the number of genes far more slowly than the
+object engine's per-gene Python loops. The random stream is a ``numpy.random.Generator``'s, so a
+seed gives a different (equally distributed) run than the object engine's.
+
+``ask()`` returns ``GenomeRows``, which ``PopulationModule.load`` (and so the trainer's evaluator)
+reads directly; ``genome(i)`` and ``best_genome`` are object-engine ``Genome``s, for the champion.
+
+Differences from the object engine beyond the stream: no ``ancestors``; the "Mean genetic
+distance" info message averages the distances speciation computed (rep x genome pairs).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from prosky.neat.config import Config
+from prosky.neat.genome import Genome, configure_new
+from prosky.neat.innovation import InnovationTracker
+from prosky.neat.population import (
+    FITNESS_CRITERIA,
+    AskTellLoop,
+    CompleteExtinctionException,
+    checked_fitnesses,
+)
+from prosky.neat.reporting import ReporterSet
+from prosky.neat.reproduction import species_spawns
+from prosky.neat.species import SpeciesSet
+from prosky.neat.stagnation import Stagnation
+from prosky.neat.stats import mean, stdev
+from prosky.neat.tables.gene_table import GeneTable
+from prosky.neat.tables.speciation import speciate
+from prosky.neat.tables.variation import crossover, mutate_attributes, mutate_structure
+
+
+class GenomeRows(NamedTuple):
+    """The current generation: rows 0..len(keys)-1 of ``table``, genome keys aligned."""
+
+    table: GeneTable
+    keys: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(enabled connections per genome [P], source [E], target [E], weight [E]), genome-major:
+        what ``plan_population`` reads."""
+        t, P = self.table, len(self.keys)
+        live = t.c_on[:P, : t.K] & t.c_en[:P, : t.K]
+        r, c = np.nonzero(live)
+        return np.bincount(r, minlength=P), t.conn_in[c], t.conn_out[c], t.c_w[r, c]
+
+    def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
+        """(found, bias, response, activation id, aggregation id) of node ``keys[i]`` of genome ``p[i]``
+        (ids -1 where the name is not in act_id / agg_id): what ``plan_population`` reads."""
+        t = self.table
+        cols = np.array([t.node_col.get(k, -1) for k in keys.tolist()], np.int64)
+        safe = np.maximum(cols, 0)
+        found = (cols >= 0) & t.n_on[p, safe]
+        act = np.array([act_id.get(n, -1) for n in t.act_names], np.int64)[t.n_act[p, safe]]
+        agg = np.array([agg_id.get(n, -1) for n in t.agg_names], np.int64)[t.n_agg[p, safe]]
+        return found, t.n_bias[p, safe], t.n_resp[p, safe], act, agg
+
+    def node_names(self, p: int, key: int) -> tuple[str, str]:
+        """(activation, aggregation) of node ``key`` of genome ``p``."""
+        t = self.table
+        c = t.node_col[key]
+        return t.act_names[t.n_act[p, c]], t.agg_names[t.n_agg[p, c]]
+
+
+class RowsStack:
+    """Several populations' ``GenomeRows`` as one batch for ``plan_population`` (genomes in order)."""
+
+    def __init__(self, parts: Sequence[GenomeRows]) -> None:
+        self.parts = list(parts)
+        self.starts = np.cumsum([0] + [len(p) for p in self.parts])
+
+    def __len__(self) -> int:
+        return int(self.starts[-1])
+
+    def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The parts' ``enabled_edges``, concatenated."""
+        edges = [p.enabled_edges() for p in self.parts]
+        return tuple(np.concatenate([e[i] for e in edges]) for i in range(4))  # type: ignore[return-value]
+
+    def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
+        """Each part answers for its own genomes."""
+        part = np.searchsorted(self.starts, p, side="right") - 1
+        out = [np.zeros(len(p), bool), np.zeros(len(p)), np.zeros(len(p)), np.zeros(len(p), np.int64),
+               np.zeros(len(p), np.int64)]
+        for i, rows in enumerate(self.parts):
+            sel = np.flatnonzero(part == i)
+            for o, v in zip(out, rows.node_genes(p[sel] - self.starts[i], keys[sel], act_id, agg_id),
+                            strict=True):
+                o[sel] = v
+        return tuple(out)
+
+    def node_names(self, p: int, key: int) -> tuple[str, str]:
+        """(activation, aggregation) of node ``key`` of genome ``p``."""
+        i = int(np.searchsorted(self.starts, p, side="right")) - 1
+        return self.parts[i].node_names(p - int(self.starts[i]), key)
+
+
+class Member:
+    """A genome as a species member: its key, its row in the table, its fitness once evaluated."""
+
+    __slots__ = ("key", "row", "fitness")
+
+    def __init__(self, key: int, row: int) -> None:
+        self.key, self.row = key, row
+        self.fitness: float | None = None
+
+
+class TablePopulation(AskTellLoop):
+    """A NEAT population held as a ``GeneTable``, advanced by ask/tell like ``Population``."""
+
+    def __init__(self, config: Config, seed: int | None = None) -> None:
+        """A fresh generation 0; seed falls back to ``config.neat.seed``, then 0."""
+        if seed is None:
+            seed = config.neat.seed if config.neat.seed is not None else 0
+        self.config, self.seed = config, seed
+        self.rng = np.random.default_rng(seed)
+        self.reporters = ReporterSet()
+        gc = config.genome
+        self.innovation = InnovationTracker(next_node_key=gc.num_outputs + gc.num_hidden)
+        self.stagnation = Stagnation(config.stagnation)
+        self.fitness_criterion = FITNESS_CRITERIA[config.neat.fitness_criterion]
+        self.next_genome_key = 1
+        self.species = SpeciesSet(config.species_set)
+        self.reps: dict[int, int] = {}  # species key -> table row of its representative
+        self.generation = 0
+        self._create_new()
+        self._speciate()
+        self.best_genome: Genome | None = None
+        self.done = False
+        self._started = False
+
+    # ---- the generation ---------------------------------------------------------------------------
+    @property
+    def population(self) -> dict[int, Member]:
+        """Genome key -> member (key, row, fitness), in row order."""
+        return {m.key: m for m in self.members}
+
+    def ask(self) -> GenomeRows:
+        """The current generation's genomes (the order ``tell`` expects)."""
+        if not self._started and not self.done:
+            self._started = True
+            self.reporters.start_generation(self.generation)
+        return GenomeRows(self.table, self.keys)
+
+    def genome(self, i: int) -> Genome:
+        """The i-th genome of ``ask()`` as an object-engine ``Genome`` (with its fitness, if known)."""
+        return self.table.genome(i, int(self.keys[i]), self.members[i].fitness)
+
+    def genomes(self) -> list[Genome]:
+        """The current generation as object-engine ``Genome``s, in ``ask()`` order."""
+        return [self.genome(i) for i in range(len(self.keys))]
+
+    def sizes(self) -> tuple[list[int], list[int]]:
+        """(node genes, enabled connection genes) of each genome, in ``ask()`` order."""
+        nodes, conns = self.table.sizes(len(self.keys))
+        return nodes.tolist(), conns.tolist()
+
+    def tell(self, fitnesses: Sequence[float]) -> None:
+        """Record fitnesses (aligned with ``ask()``) and, unless done, breed the next generation."""
+        if self.done:
+            raise RuntimeError("population is done (fitness threshold reached); no further generations")
+        self.ask()
+        values = checked_fitnesses(self.keys.tolist(), fitnesses)
+        for m, v in zip(self.members, values, strict=True):
+            m.fitness = v
+        i = max(range(len(values)), key=values.__getitem__)  # first of the fittest, as Population
+        best = self.genome(i)
+        self.reporters.post_evaluate(self.config, self.population, self.species, best)
+        if self.best_genome is None or best.fitness > self.best_genome.fitness:  # type: ignore[operator]
+            self.best_genome = best
+        if not self.config.neat.no_fitness_termination:
+            if self.fitness_criterion(values) >= self.config.neat.fitness_threshold:
+                self.reporters.found_solution(self.config, self.generation, best)
+                self.done = True
+                return
+        cfg = self.config
+        if not self._reproduce():
+            self.reporters.complete_extinction()
+            if not cfg.neat.reset_on_extinction:
+                raise CompleteExtinctionException(f"all species stagnated in generation {self.generation}")
+            self.reps = {}
+            self._create_new()
+        self.reporters.post_reproduction(cfg, self.population, self.species)
+        self._speciate()
+        self.reporters.end_generation(cfg, self.population, self.species)
+        self.generation += 1
+        self._started = False
+
+    # ---- creation and reproduction ----------------------------------------------------------------
+    def _new_keys(self, n: int) -> list[int]:
+        keys = list(range(self.next_genome_key, self.next_genome_key + n))
+        self.next_genome_key += n
+        return keys
+
+    def _create_new(self) -> None:
+        """pop_size genomes from the config's initial topology (the object engine's ``configure_new``)."""
+        gc, n = self.config.genome, self.config.neat.pop_size
+        rng = random.Random(int(self.rng.integers(1 << 62)))
+        genomes = []
+        for key in self._new_keys(n):
+            g = Genome(key)
+            configure_new(g, gc, self.innovation, rng)
+            genomes.append(g)
+        self.table = GeneTable.from_genomes(genomes, gc)
+        self.keys = np.array([g.key for g in genomes], np.int64)
+        self.members = [Member(int(k), r) for r, k in enumerate(self.keys)]
+
+    def _reproduce(self) -> bool:
+        """Breed the next generation into a new table (elites, children, then the species'
+        representatives); False when every species stagnated."""
+        cfg, rng = self.config, self.rng
+        self.innovation.reset_generation()
+        spawns = species_spawns(self.species, self.stagnation, cfg.reproduction, cfg.neat.pop_size,
+                                self.generation, self.reporters)
+        self.species.species = {}
+        if not spawns:
+            return False
+        elitism, survival = cfg.reproduction.elitism, cfg.reproduction.survival_threshold
+        elite_rows: list[int] = []
+        elite_keys: list[int] = []
+        fitter: list[int] = []
+        other: list[int] = []
+        for s, spawn in spawns:
+            spawn = max(spawn, elitism)
+            old = sorted(s.members.values(), key=lambda m: (m.fitness, m.key), reverse=True)
+            s.members = {}
+            self.species.species[s.key] = s
+            for m in old[:elitism]:
+                elite_rows.append(m.row)
+                elite_keys.append(m.key)
+                spawn -= 1
+            if spawn <= 0:
+                continue
+            parents = old[: max(2, int(math.ceil(survival * len(old))))]
+            picks = rng.integers(len(parents), size=(2, spawn)).tolist()
+            for i, j in zip(*picks, strict=True):
+                a, b = parents[i], parents[j]
+                if b.fitness >= a.fitness:  # the fitter parent first; genome2 on a tie
+                    a, b = b, a
+                fitter.append(a.row)
+                other.append(b.row)
+        sids = sorted(self.species.species)
+        E, C = len(elite_rows), len(fitter)
+        old_table = self.table
+        t = old_table.take(elite_rows + fitter + [self.reps[sid] for sid in sids])
+        children = slice(E, E + C)
+        crossover(t, children, old_table.take(other), rng)
+        mutate_structure(t, range(E, E + C), cfg.genome, self.innovation, rng)
+        mutate_attributes(t, children, cfg.genome, rng)
+        t.compact()
+        self.table = t
+        self.keys = np.array(elite_keys + self._new_keys(C), np.int64)
+        self.members = [Member(int(k), r) for r, k in enumerate(self.keys)]
+        self.reps = {sid: E + C + j for j, sid in enumerate(sids)}
+        return True
+
+    # ---- speciation ---------------------------------------------------------------------------------
+    def _speciate(self) -> None:
+        self.reps, seen = speciate(self.table, self.keys, self.members, self.reps, self.species,
+                                   self.generation, self.config)
+        if self.reporters.reporters and len(self.keys) > 1:
+            self.reporters.info(f"Mean genetic distance {mean(seen):.3f}, "
+                                f"standard deviation {stdev(seen):.3f}")

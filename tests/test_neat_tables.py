@@ -1,0 +1,267 @@
+"""The table engine against the object engine: conversions, distances, speciation, the distributions of
+crossover and mutation, structural invariants, checkpoints, and a solved XOR."""
+
+from __future__ import annotations
+
+import copy
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from _genomes import PUBLISHED, make_config, random_genomes
+
+from prosky.neat import Config, Population, activate
+from prosky.neat.compile_population import PopulationModule
+from prosky.neat.genome import configure_crossover
+from prosky.neat.graphs import creates_cycle
+from prosky.neat.mutation import mutate
+from prosky.neat.tables import GeneTable, TablePopulation, distances
+from prosky.neat.tables.population import Member
+from prosky.neat.tables.speciation import speciate
+from prosky.neat.tables.variation import crossover, mutate_attributes, mutate_structure
+
+XOR = Path(__file__).parent / "data" / "xor.ini"
+
+
+def gene_dicts(g):
+    nodes = {k: (n.bias, n.response, n.activation, n.aggregation, n.time_constant)
+             for k, n in g.nodes.items()}
+    conns = {k: (c.weight, c.enabled, c.innovation) for k, c in g.connections.items()}
+    return nodes, conns
+
+
+def test_round_trip_keeps_every_gene():
+    cfg = make_config()
+    genomes = random_genomes(cfg, 20, seed=3)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    for r, g in enumerate(genomes):
+        assert gene_dicts(t.genome(r, g.key)) == gene_dicts(g)
+    t.c_on[:, 0] = False  # a column nobody holds any more is dropped, the rest keep their genes
+    dropped = (int(t.conn_in[0]), int(t.conn_out[0]))
+    t.compact()
+    assert dropped not in t.conn_col
+    for r, g in enumerate(genomes):
+        _, conns = gene_dicts(g)
+        conns.pop(dropped, None)
+        assert gene_dicts(t.genome(r, g.key))[1] == conns
+
+
+def test_distances_equal_genome_distance():
+    cfg = make_config()
+    genomes = random_genomes(cfg, 15, seed=5)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    d = distances(t, np.arange(15), np.arange(15), cfg.genome)
+    ref = np.array([[a.distance(b, cfg.genome) for b in genomes] for a in genomes])
+    assert d.shape == (15, 15) and ref.max() > 1.0
+    np.testing.assert_allclose(d, ref, rtol=1e-12, atol=1e-12)
+
+
+def evolved_object_population(path, generations: int, pop_size: int, seed: int = 2) -> Population:
+    cfg = Config.from_ini(path).with_overrides({"NEAT": {"pop_size": pop_size,
+                                                         "no_fitness_termination": True}})
+    pop = Population(cfg, seed=seed)
+    r = random.Random(seed)
+    for _ in range(generations):
+        pop.tell([r.random() for _ in pop.ask()])
+    return pop
+
+
+@pytest.mark.parametrize("threshold", [0.5, 1.5, 3.0])
+def test_speciation_equals_species_set(threshold):
+    """Same old species and representatives, same new genomes: the same partition, reps and new keys."""
+    pop = evolved_object_population(PUBLISHED, 8, 40)
+    cfg = pop.config.replace(species_set={"compatibility_threshold": threshold})
+    genomes = pop.ask()
+    r = random.Random(1)
+    for g in genomes:
+        g.fitness = r.random()
+    ref = copy.deepcopy(pop.species)
+    ref.config = cfg.species_set
+    olds = sorted(ref.species)
+    reps = [pop.species.species[sid].representative for sid in olds]
+    ours = copy.deepcopy(pop.species)
+    t = GeneTable.from_genomes(genomes + reps, cfg.genome)
+    keys = np.array([g.key for g in genomes])
+    members = [Member(g.key, i) for i, g in enumerate(genomes)]
+    new_reps, _ = speciate(t, keys, members, {sid: len(genomes) + j for j, sid in enumerate(olds)},
+                           ours, 9, cfg)
+    ref.speciate(cfg.genome, {g.key: g for g in genomes}, 9)
+    assert ours.genome_to_species == ref.genome_to_species
+    assert ours.next_species_key == ref.next_species_key
+    assert {sid: int(keys[row]) for sid, row in new_reps.items()} == {
+        sid: s.representative.key for sid, s in ref.species.items()}
+    assert len(ref.species) >= (2 if threshold < 3 else 1)
+
+
+def frequencies_of_crossover(p1, p2, n: int):
+    """Per connection key of the fitter parent: (share of weights from the other parent, share enabled),
+    from n object-engine children and n table children."""
+    cfg = make_config()
+    rng = random.Random(0)
+    obj_w, obj_en = {}, {}
+    for _ in range(n):
+        child = type(p1)(0)
+        configure_crossover(child, p1, p2, rng)
+        for k, c in child.connections.items():
+            obj_w[k] = obj_w.get(k, 0) + (c.weight == p2.connections[k].weight if k in p2.connections else 0)
+            obj_en[k] = obj_en.get(k, 0) + c.enabled
+    t = GeneTable.from_genomes([p1, p2], cfg.genome)
+    kids = t.take(np.zeros(n, np.int64))
+    crossover(kids, slice(0, n), t.take(np.ones(n, np.int64)), np.random.default_rng(0))
+    tab_w, tab_en = {}, {}
+    for k, c in t.conn_col.items():
+        if not t.c_on[0, c]:
+            assert not kids.c_on[:, c].any()  # only the fitter parent's genes
+            continue
+        assert kids.c_on[:, c].all()
+        tab_w[k] = int((kids.c_w[:, c] == t.c_w[1, c]).sum()) if t.c_on[1, c] else 0
+        tab_en[k] = int(kids.c_en[:, c].sum())
+    return obj_w, obj_en, tab_w, tab_en
+
+
+def test_crossover_frequencies_match_object_engine():
+    pop = evolved_object_population(PUBLISHED, 4, 20)
+    g = pop.ask()
+    p1, p2 = g[0], g[1]
+    for c in list(p2.connections.values())[:120]:  # disabled genes on one side, then both
+        c.enabled = False
+    for c in list(p1.connections.values())[60:90]:
+        c.enabled = False
+    p1.fitness, p2.fitness = 1.0, 0.0
+    n = 4000
+    obj_w, obj_en, tab_w, tab_en = frequencies_of_crossover(p1, p2, n)
+    assert obj_w.keys() == tab_w.keys() == p1.connections.keys()
+    tol = 5 * math.sqrt(0.25 / n) * n  # 5 standard errors of a share near 1/2
+    shares = set()
+    for k in obj_w:
+        assert abs(obj_w[k] - tab_w[k]) <= tol, k
+        assert abs(obj_en[k] - tab_en[k]) <= tol, k
+        shares.add(round(tab_en[k] / n, 1))
+    assert {0.0, 0.1, 1.0} <= shares  # disabled in the fitter parent, in one parent, in neither
+
+
+def test_same_parent_twice_copies_it():
+    cfg = make_config()
+    genomes = random_genomes(cfg, 4, seed=8)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    kids = t.take([2, 2, 2])
+    crossover(kids, slice(0, 3), t.take([2, 2, 2]), np.random.default_rng(1))
+    for r in range(3):
+        assert gene_dicts(kids.genome(r, 0)) == gene_dicts(genomes[2])
+
+
+def summarise(genomes, base):
+    """Mean node genes, connection genes, enabled connections, and |weight change| of the base's genes."""
+    nodes = np.mean([len(g.nodes) for g in genomes])
+    conns = np.mean([len(g.connections) for g in genomes])
+    enabled = np.mean([sum(c.enabled for c in g.connections.values()) for g in genomes])
+    dw = np.mean([abs(c.weight - base.connections[k].weight) for g in genomes
+                  for k, c in g.connections.items() if k in base.connections])
+    bias = np.mean([abs(n.bias - base.nodes[k].bias) for g in genomes for k, n in g.nodes.items()
+                    if k in base.nodes])
+    return np.array([nodes, conns, enabled, dw, bias])
+
+
+def test_mutation_distribution_matches_object_engine():
+    """Mutating one genome n times: the object engine's and the table engine's outcomes agree on average."""
+    cfg = make_config()
+    base = random_genomes(cfg, 5, seed=11, max_mutations=20)[4]
+    n = 3000
+    obj = []
+    rng = random.Random(0)
+    from prosky.neat.innovation import InnovationTracker
+
+    for _ in range(n):
+        g = base.copy()
+        mutate(g, cfg.genome, InnovationTracker(global_counter=10_000, next_node_key=1000), rng)
+        obj.append(g)
+    t = GeneTable.from_genomes([base] * n, cfg.genome)
+    nrng = np.random.default_rng(0)
+    mutate_structure(t, range(n), cfg.genome, InnovationTracker(global_counter=10_000, next_node_key=1000),
+                     nrng)
+    mutate_attributes(t, slice(0, n), cfg.genome, nrng)
+    tab = [t.genome(r, r) for r in range(n)]
+    a, b = summarise(obj, base), summarise(tab, base)
+    assert a[0] != summarise([base], base)[0] or a[1] != summarise([base], base)[1]  # mutations happened
+    np.testing.assert_allclose(b, a, rtol=0.05)
+
+
+def check_genome(g, cfg):
+    """Feed-forward, every gene's endpoints exist, outputs present."""
+    gc = cfg.genome
+    assert set(gc.output_key_tuple) <= g.nodes.keys()
+    seen = []
+    for (i, o) in g.connections:
+        assert (i in gc.input_key_tuple or i in g.nodes) and o in g.nodes
+        assert not creates_cycle(seen, (i, o))
+        seen.append((i, o))
+
+
+def test_evolved_tables_stay_valid_and_compile_like_their_genomes():
+    cfg = make_config().replace(neat={"pop_size": 40})
+    tp = TablePopulation(cfg, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        nodes, _ = tp.sizes()
+        tp.tell((np.array(nodes) + rng.random(len(nodes))).tolist())  # reward size: hidden nodes grow
+    rows = tp.ask()
+    genomes = [tp.genome(i) for i in range(len(rows))]
+    assert np.mean([len(g.nodes) for g in genomes]) > cfg.genome.num_outputs + 2
+    for g in genomes:
+        check_genome(g, cfg)
+    assert len({g.key for g in genomes}) == len(genomes)
+    x = torch.randn(len(rows), 3, cfg.genome.num_inputs, dtype=torch.float64)
+    a = PopulationModule(rows, cfg, dtype=torch.float64)
+    b = PopulationModule(genomes, cfg, dtype=torch.float64)
+    assert a.capacities == b.capacities
+    torch.testing.assert_close(a(x), b(x), rtol=1e-12, atol=1e-12)
+    for p in (0, 7):  # and the per-node reference
+        ref = [activate(genomes[p], cfg, x[p, e].tolist()) for e in range(3)]
+        torch.testing.assert_close(a(x)[p], torch.tensor(ref, dtype=torch.float64), rtol=1e-9, atol=1e-9)
+
+
+def test_checkpoint_resume_equals_uninterrupted(tmp_path):
+    cfg = Config.from_ini(PUBLISHED).replace(neat={"pop_size": 30})
+
+    def fit(tp):
+        nodes, conns = tp.sizes()
+        return [(n * 7 + c * 3) % 11 + 0.01 * i for i, (n, c) in enumerate(zip(nodes, conns, strict=True))]
+
+    a = TablePopulation(cfg, seed=4)
+    for _ in range(4):
+        a.tell(fit(a))
+    a.save(tmp_path / "ckpt")
+    b = TablePopulation.restore(tmp_path / "ckpt")
+    for _ in range(4):
+        a.tell(fit(a))
+        b.tell(fit(b))
+    assert a.generation == b.generation == 8
+    assert np.array_equal(a.keys, b.keys)
+    for i in range(len(a.keys)):
+        assert gene_dicts(a.genome(i)) == gene_dicts(b.genome(i))
+    assert a.species.genome_to_species == b.species.genome_to_species
+    assert gene_dicts(a.best_genome) == gene_dicts(b.best_genome)
+
+
+def test_solves_xor():
+    cfg = Config.from_ini(XOR)
+    xs, ys = [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)], [0.0, 1.0, 1.0, 0.0]
+
+    def fitness(rows, tp):
+        out = []
+        for i in range(len(rows)):
+            g = tp.genome(i)
+            out.append(4.0 - sum((activate(g, cfg, list(x))[0] - y) ** 2 for x, y in zip(xs, ys,
+                                                                                               strict=True)))
+        return out
+
+    solved = 0
+    for seed in range(3):
+        tp = TablePopulation(cfg, seed=seed)
+        while not tp.done and tp.generation < 300:
+            tp.tell(fitness(tp.ask(), tp))
+        solved += tp.done and tp.best_genome.fitness >= cfg.neat.fitness_threshold
+    assert solved >= 2  # neat-python's XOR example solves in ~100 generations
