@@ -3,7 +3,8 @@ ProSky row and the oracle's episode bound.
 
     python benchmarks/bench_quality.py [--rmin 0 0.5 1 1.5 2 2.5] [--seeds 10] [--first-seed 0]
                                        [--generations 1000] [--pop-size 50] [--marks 100 300]
-                                       [--observation reference_code|paper] [--out runs/bench_quality.json]
+                                       [--observation reference_code|paper] [--engine tables|objects]
+                                       [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
 one batched evaluation (the published config, pop 50 unless --pop-size, reference_code at P_T = 20
@@ -12,7 +13,7 @@ alone, in a fresh env: at the end and, with --marks, also after those earlier ge
 each; the run goes on unchanged). Prints mean and standard deviation of the champions' sum rate, the
 published ProSky value and the episode upper bound, and writes everything as JSON after every row.
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
-(physics, reward and NEAT config unchanged).
+(physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import torch
 from prosky.baselines.oracle import episode_bound_gbps
 from prosky.sim import presets
 from prosky.sim.observation import OBSERVATIONS
-from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
 
 #: Published ProSky sum rate (Gbit/s) at P_T = 20 dBm by r (reference/published.md).
@@ -37,19 +38,22 @@ PUBLISHED = {0.0: 36.75, 0.5: 36.61, 1.0: 36.18, 1.5: 36.02, 2.0: 35.15, 2.5: 33
 
 
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
-        pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0):
+        pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
+        engine: str = "tables"):
     """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end."""
     scn = presets.reference_code(rmin=r, observation=observation)
     config = neat_config_for(scn, pop_size=pop_size)
     bound = episode_bound_gbps(scn)
     t0 = time.perf_counter()
-    trainer = NeatTrainer(scn, config, list(range(first_seed, first_seed + seeds)), compile=compile)
+    trainer = NeatTrainer(scn, config, list(range(first_seed, first_seed + seeds)), compile=compile,
+                          engine=engine)
     for gen in sorted({m for m in marks if 0 < m < generations} | {generations}):
         trainer.run(gen)
         train_s = time.perf_counter() - t0
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
-        yield {"rmin": r, "observation": observation, "pop_size": config.neat.pop_size, "seeds": seeds,
+        yield {"rmin": r, "observation": observation, "engine": engine, "pop_size": config.neat.pop_size,
+               "seeds": seeds,
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
                "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
@@ -65,6 +69,7 @@ def main() -> None:
     ap.add_argument("--pop-size", type=int, default=None, help="default: the published config's 50")
     ap.add_argument("--marks", type=int, nargs="*", default=[], help="also score the champions here")
     ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
+    ap.add_argument("--engine", choices=tuple(ENGINES), default="tables")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
@@ -77,7 +82,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
-                       tuple(args.marks), args.first_seed):
+                       tuple(args.marks), args.first_seed, args.engine):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             print(f"| {r} | {row['pop_size']} | {row['generations']} | {row['mean_gbps']:.3f} | "

@@ -216,3 +216,37 @@ def test_unknown_activation_is_rejected():
     with pytest.raises(ValueError, match="options"):
         compile_population([g], config)
     assert math.isfinite(float(compile_genome(g, config)(torch.zeros(1, 4)).sum()))
+
+
+def output_source_genome() -> Genome:
+    """Output 0 feeds hidden 10, which feeds output 1 (NEAT's mutations never make an output a source)."""
+    g = edge_case_genome("relu", "sum")
+    g.connections[(0, 10)] = ConnectionGene((0, 10), -0.8, True, 99)
+    return g
+
+
+def test_output_sources_switch_to_the_full_layout_and_match_reference():
+    """Sum path: with hidden-only sources the hidden passes read the hidden slots alone; a genome fed
+    from an output switches to the [N, N] layout for good. Both layouts, eager and compiled, equal the
+    per-node reference."""
+    config = make_config(("identity", "relu"), ("sum",))
+    genomes = random_genomes(config, 12, seed=21)
+    x = torch.rand(12, 3, 4, dtype=F64) * 2 - 1
+    pop = compile_population(genomes, config, dtype=F64)
+    fn = torch.compile(population_forward, fullgraph=True, dynamic=False)
+
+    def check(gs):
+        for out in (pop(x), fn(x, pop.params(), pop.spec)):
+            for i, g in enumerate(gs):
+                ref = reference(g, config, x[i])
+                if ref is not None:
+                    close(out[i], ref)
+
+    assert pop.spec.hidden_sources and pop.hidden_weight.shape[1] == pop.hidden
+    check(genomes)
+    mixed = genomes[:11] + [output_source_genome()]
+    assert pop.load(mixed) is True  # a new layout: new tensors
+    assert not pop.spec.hidden_sources and pop.hidden_weight.shape[1] == pop.capacities["nodes"]
+    check(mixed)
+    assert pop.load(genomes) is False and not pop.spec.hidden_sources  # no flip back
+    check(genomes)

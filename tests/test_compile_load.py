@@ -41,8 +41,12 @@ class ReferenceModule(PopulationModule):
         if not self.sum_path:
             fan_in = cp._capacity(max((p.fan_in for p in plans), default=0), self.fan_in)
         depth = cp._capacity(max((p.depth for p in plans), default=1), self.depth)
-        grew = (P, hidden, fan_in, depth) != (self.population, self.hidden, self.fan_in, self.depth)
+        out_src = self.output_sources or (self.sum_path and any(
+            src in self.output_keys for p in plans for links in p.incoming.values() for src, _ in links))
+        grew = (P, hidden, fan_in, depth, out_src) != (self.population, self.hidden, self.fan_in, self.depth,
+                                                       self.output_sources)
         self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
+        self.output_sources = out_src
         if grew:
             self._allocate(P)
         self._reference_fill(genomes, plans)
@@ -95,7 +99,8 @@ class ReferenceModule(PopulationModule):
             self.floor.copy_(torch.where(act_t == RELU, 0.0, float("-inf")))
             put("input_weight", 0.0, in_at, in_w, f64)
             if fold:
-                flat = [(at - at % N + s) * N + at % N for at, s in zip(h_at, h_src, strict=True)]
+                S, first = (N, 0) if self.output_sources else (self.hidden, self.num_outputs)
+                flat = [((at // N) * S + s - first) * N + at % N for at, s in zip(h_at, h_src, strict=True)]
                 put("hidden_weight", 0.0, flat, h_w, f64)
                 return
             self.response.copy_(torch.tensor(resp, dtype=f64).view(P, 1, N))

@@ -47,7 +47,8 @@ class PopulationParams(NamedTuple):
 
     bias: Tensor  # [P, 1, N]
     input_weight: Tensor  # [P, n_in, N]; sum path: response * w
-    hidden_weight: Tensor  # [P, N, N] (source slot, node slot); sum path only, else [P, 0, 0]
+    hidden_weight: Tensor  # [P, S, N] (source, node slot); S = hidden slots (spec.hidden_sources) else N;
+    # sum path only, else [P, 0, 0]
     activation: Tensor  # [P, 1, N] long, ids of ACTIVATION_NAMES
     floor: Tensor  # [P, 1, N]: 0 for relu, -inf for identity (identity/relu-only configs)
     response: Tensor  # [P, 1, N]; general path
@@ -65,13 +66,19 @@ class PopulationSpec(NamedTuple):
     depth: int
     activations: tuple[int, ...]
     aggregations: tuple[int, ...]
+    hidden_sources: bool = False
+    """Sum path: only hidden nodes feed other nodes (as NEAT's mutations make them: an output is never
+    a connection's source), so the hidden passes read the hidden slots alone and the outputs are
+    computed once, at the end."""
 
 
-def _activate(z: Tensor, p: PopulationParams, spec: PopulationSpec, nodes: int | None = None) -> Tensor:
-    """Per-node activation of z [P, E, N] (or of its first ``nodes`` node slots, z [P, E, nodes])."""
+def _activate(z: Tensor, p: PopulationParams, spec: PopulationSpec, nodes: int | slice | None = None
+              ) -> Tensor:
+    """Per-node activation of z [P, E, N] (or of node slots ``nodes``: the first ``nodes`` if an int)."""
     floor, kind = p.floor, p.activation
     if nodes is not None:
-        floor, kind = floor[..., :nodes], kind[..., :nodes]
+        at = slice(0, nodes) if isinstance(nodes, int) else nodes
+        floor, kind = floor[..., at], kind[..., at]
     if set(spec.activations) <= {IDENTITY, RELU}:
         return torch.maximum(z, floor) if RELU in spec.activations else z
     return activate_nodes(z, kind, list(spec.activations))
@@ -87,6 +94,16 @@ def _sum_forward_fused(x: Tensor, params: PopulationParams, spec: PopulationSpec
     """
     n = spec.num_outputs
     c = params.bias + (x[..., :, None] * params.input_weight[:, None]).sum(-2)  # [P, E, N]
+    if spec.hidden_sources:  # hidden slots settle among themselves, then the outputs read them once
+        if spec.depth == 1:
+            return _activate(c[..., :n], params, spec, n)
+        hid = slice(n, None)
+        w = params.hidden_weight[:, None]  # [P, 1, H (source), N (node)]
+        ch = c[..., hid]
+        h = _activate(ch, params, spec, hid)  # [P, E, H]
+        for _ in range(spec.depth - 2):
+            h = _activate(ch + (h[..., :, None] * w[..., hid]).sum(-2), params, spec, hid)
+        return _activate(c[..., :n] + (h[..., :, None] * w[..., :n]).sum(-2), params, spec, n)
     h = _activate(c, params, spec)
     if spec.depth == 1:
         return h[..., :n]
@@ -104,6 +121,15 @@ def population_forward(obs: Tensor, params: PopulationParams, spec: PopulationSp
         if torch.compiler.is_compiling():
             return _sum_forward_fused(x, params, spec)
         c = torch.baddbmm(params.bias, x, params.input_weight)  # [P, E, N], bias + input terms
+        if spec.hidden_sources:
+            n = spec.num_outputs
+            if spec.depth == 1:
+                return _activate(c[..., :n], params, spec, n)
+            hid, w = slice(n, None), params.hidden_weight  # [P, H, N]
+            h = _activate(c[..., hid], params, spec, hid)
+            for _ in range(spec.depth - 2):
+                h = _activate(torch.baddbmm(c[..., hid], h, w[..., hid]), params, spec, hid)
+            return _activate(torch.baddbmm(c[..., :n], h, w[..., :n]), params, spec, n)
         h = _activate(c, params, spec)  # [P, E, N]
         for _ in range(spec.depth - 1):
             h = _activate(torch.baddbmm(c, h, params.hidden_weight), params, spec)
@@ -142,6 +168,7 @@ class PopulationModule(nn.Module):
         self.minimum = {"hidden": min_hidden, "fan_in": min_fan_in, "depth": min_depth}
         self.population, self.hidden, self.depth = 0, min_hidden, min_depth
         self.fan_in = 0 if self.sum_path else min_fan_in
+        self.output_sources = False  # sum path: some genome feeds a node from an output slot
         self._dtype, self._device = dtype, torch.device(device) if device is not None else torch.device("cpu")
         for name in PopulationParams._fields:
             self.register_buffer(name, torch.zeros(0, dtype=dtype, device=self._device))
@@ -156,7 +183,8 @@ class PopulationModule(nn.Module):
     @property
     def spec(self) -> PopulationSpec:
         """The static arguments of ``population_forward`` for the loaded capacities."""
-        return PopulationSpec(self.num_outputs, self.depth, self.activations, self.aggregations)
+        return PopulationSpec(self.num_outputs, self.depth, self.activations, self.aggregations,
+                              self.sum_path and not self.output_sources)
 
     def params(self) -> PopulationParams:
         """The live parameter tensors (updated in place by ``load`` unless capacities grew)."""
@@ -171,10 +199,11 @@ class PopulationModule(nn.Module):
         dtype, device = self.bias.dtype, self.bias.device
         N, n_in = self.num_outputs + self.hidden, self.num_inputs
         K = self.fan_in if not self.sum_path else 0
+        S = N if self.output_sources else self.hidden  # hidden_weight's source rows
         G = P if not self.sum_path else 0  # general-path tensors are empty on the sum path
         shapes = {
             "bias": ([P, 1, N], dtype), "input_weight": ([P, n_in, N], dtype),
-            "hidden_weight": ([P, N, N] if self.sum_path else [P, 0, 0], dtype),
+            "hidden_weight": ([P, S, N] if self.sum_path else [P, 0, 0], dtype),
             "activation": ([P, 1, N], torch.long), "floor": ([P, 1, N], dtype),
             "response": ([G, 1, N], dtype), "aggregation": ([G, 1, N], torch.long),
             "hidden_index": ([G, 1, N * K], torch.long), "hidden_edge_weight": ([G, 1, N, K], dtype),
@@ -192,8 +221,12 @@ class PopulationModule(nn.Module):
         hidden = _capacity(plan.hidden, self.hidden)
         fan_in = self.fan_in if self.sum_path else _capacity(plan.fan_in, self.fan_in)
         depth = _capacity(plan.depth, self.depth)
-        grew = (P, hidden, fan_in, depth) != (self.population, self.hidden, self.fan_in, self.depth)
+        # once some genome fed a node from an output, keep the full [N, N] source layout (no flip-flop)
+        out_src = self.output_sources or (self.sum_path and bool((plan.h_src < self.num_outputs).any()))
+        grew = (P, hidden, fan_in, depth, out_src) != (self.population, self.hidden, self.fan_in, self.depth,
+                                                       self.output_sources)
         self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
+        self.output_sources = out_src
         if grew:
             self._allocate(P)
         self._fill(plan)
@@ -217,9 +250,10 @@ class PopulationModule(nn.Module):
             put("bias", 0.0, at, plan.bias)  # [P, 1, N]
             put("activation", self.activations[0], at, plan.activation)
             self.floor.copy_(torch.where(self.activation == RELU, 0.0, float("-inf")))
-            if self.sum_path:  # response folded into the weights; hidden_weight [P, N (source), N (node)]
+            if self.sum_path:  # response folded into the weights; hidden_weight [P, S (source), N (node)]
                 put("input_weight", 0.0, in_at, plan.in_w * plan.in_resp)  # [P, n_in, N]
-                put("hidden_weight", 0.0, (plan.h_p * N + plan.h_src) * N + plan.h_slot,
+                S, first = (N, 0) if self.output_sources else (self.hidden, self.num_outputs)
+                put("hidden_weight", 0.0, (plan.h_p * S + plan.h_src - first) * N + plan.h_slot,
                     plan.h_w * plan.h_resp)
                 return
             put("input_weight", 0.0, in_at, plan.in_w)

@@ -179,13 +179,14 @@ class TablePopulation(AskTellLoop):
         for m, v in zip(self.members, values, strict=True):
             m.fitness = v
         i = max(range(len(values)), key=values.__getitem__)  # first of the fittest, as Population
-        best = self.genome(i)
+        improved = self.best_genome is None or values[i] > self.best_genome.fitness  # type: ignore[operator]
+        best = self.genome(i) if improved or self.reporters.reporters else None
         self.reporters.post_evaluate(self.config, self.population, self.species, best)
-        if self.best_genome is None or best.fitness > self.best_genome.fitness:  # type: ignore[operator]
+        if improved:
             self.best_genome = best
         if not self.config.neat.no_fitness_termination:
             if self.fitness_criterion(values) >= self.config.neat.fitness_threshold:
-                self.reporters.found_solution(self.config, self.generation, best)
+                self.reporters.found_solution(self.config, self.generation, best or self.genome(i))
                 self.done = True
                 return
         cfg = self.config

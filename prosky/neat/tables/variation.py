@@ -22,7 +22,10 @@ CHOICE_NODE_ATTRS = (("activation", "n_act"), ("aggregation", "n_agg"))
 
 # ---- attribute rules, vectorised ---------------------------------------------------------------------
 def float_init(rule: FloatAttr, rng: np.random.Generator, size: int | tuple[int, ...] | None = None):
-    """``FloatAttr.init``: clamped gauss(mean, stdev), or uniform on mean +- 2 stdev within bounds."""
+    """``FloatAttr.init``: clamped gauss(mean, stdev), or uniform on mean +- 2 stdev within bounds
+    (a float when ``size`` is None, else an array)."""
+    if size is None and rule.gaussian_init:
+        return min(max(float(rng.normal(rule.init_mean, rule.init_stdev)), rule.min_value), rule.max_value)
     if rule.gaussian_init:
         return np.clip(rng.normal(rule.init_mean, rule.init_stdev, size), rule.min_value, rule.max_value)
     lo = max(rule.min_value, rule.init_mean - 2 * rule.init_stdev)
@@ -136,6 +139,27 @@ def _set_connection(t: GeneTable, row: int, key: tuple[int, int], weight: float,
     t.c_on[row, c], t.c_w[row, c], t.c_en[row, c], t.c_innov[row, c] = True, weight, enabled, innovation
 
 
+def _outputs(config: GenomeConfig) -> frozenset[int]:
+    return frozenset(config.output_key_tuple)
+
+
+def _creates_cycle(t: GeneTable, row: int, key: tuple[int, int], config: GenomeConfig) -> bool:
+    """``creates_cycle(row's connections, key)``, without walking the input edges.
+
+    A cycle needs a path target -> ... -> source. Inputs (the negative keys) have no incoming
+    connections (every connection NEAT makes ends at a node gene), so no path reaches or crosses an
+    input: the walk needs only the connections whose source is a node gene.
+    """
+    i, o = key
+    if i == o:
+        return True
+    if i < 0:  # an input (keys -1..-n): nothing reaches it
+        return False
+    K = t.K
+    cols = np.flatnonzero(t.c_on[row, :K] & (t.conn_in[:K] >= 0))  # connections leaving a node gene
+    return creates_cycle(zip(t.conn_in[cols].tolist(), t.conn_out[cols].tolist(), strict=True), key)
+
+
 def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTracker,
              rng: np.random.Generator) -> int | None:
     """``mutate_add_node``: split a random connection (enabled or not); the new node starts at bias 0."""
@@ -161,7 +185,7 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
     if not nodes:
         return None
     out_node = nodes[int(rng.integers(len(nodes)))]
-    outputs = config.output_key_tuple
+    outputs = _outputs(config)
     n_in = len(config.input_key_tuple)
     hidden = [k for k in nodes if k not in outputs]
     j = int(rng.integers(n_in + len(hidden)))
@@ -174,7 +198,7 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
         return None
     if in_node in outputs and out_node in outputs:
         return None
-    if config.feed_forward and creates_cycle(t.row_connections(row), key):
+    if config.feed_forward and _creates_cycle(t, row, key, config):
         return None
     a = config.attrs
     number = tracker.get_innovation_number(in_node, out_node, "add_connection")
@@ -184,7 +208,7 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
 
 def delete_node(t: GeneTable, row: int, config: GenomeConfig, rng: np.random.Generator) -> int | None:
     """``mutate_delete_node``: a random hidden node and every connection touching it."""
-    outputs = config.output_key_tuple
+    outputs = _outputs(config)
     hidden = [k for k in t.node_key[np.flatnonzero(t.n_on[row, : t.N])].tolist() if k not in outputs]
     if not hidden:
         return None
