@@ -1,6 +1,7 @@
 """Per-generation cost of our NEAT trainer against population size, compiled and eager, with a plot.
 
     python benchmarks/bench_scale.py [--settings 50,500,5000,10x50] [--modes compile,eager]
+        [--engines tables,objects]
         [--compile-max 500] [--generations 3] [--generations-large 2] [--large 5000] [--threads 1]
         [--out-dir runs/bench_scale/]
 
@@ -12,6 +13,7 @@ for settings of at least --large genomes, where the Python NEAT tell is slow), s
 `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). compile=True is timed only
 for settings of at most --compile-max genomes (pop 50, 500 and 10 x 50 by default). The cost should grow
 sub-linearly in the genome count until the CPU is saturated: the per-genome column shows it.
+--engines picks the NEAT engines (default tables; tables,objects times both, row by row).
 Writes bench_scale.json, bench_scale.md and bench_scale.png (log-log: ms per generation and us per
 genome against genomes per generation) to --out-dir.
 """
@@ -29,7 +31,7 @@ from pathlib import Path
 import torch
 
 from prosky.sim import presets
-from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
 
 def graphs_compiled() -> int:
@@ -49,11 +51,12 @@ def parse_setting(text: str) -> tuple[int, int]:
     return 1, int(text)
 
 
-def bench_one(seeds: int, pop: int, compile: bool, generations: int) -> dict:
+def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str = "tables") -> dict:
     """Construction, warm-up generation and `generations` timed generations of one trainer."""
     scn = presets.reference_code()
     t0 = time.perf_counter()
-    tr = NeatTrainer(scn, neat_config_for(scn, pop_size=pop), list(range(seeds)), compile=compile)
+    tr = NeatTrainer(scn, neat_config_for(scn, pop_size=pop), list(range(seeds)), compile=compile,
+                     engine=engine)
     init_s = time.perf_counter() - t0
     evals: list[float] = []
     ev, orig = tr.evaluator, tr.evaluator.evaluate
@@ -83,7 +86,8 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int) -> dict:
     med = statistics.median
     neats = [t - e for t, e in zip(totals, evals, strict=True)]
     return {"setting": f"{seeds}x{pop}" if seeds > 1 else str(pop), "seeds": seeds, "pop_size": pop,
-            "genomes": n, "compile": compile, "generations": generations, "construction_s": init_s,
+            "genomes": n, "compile": compile, "engine": engine, "generations": generations,
+            "construction_s": init_s,
             "warmup_s": warm_s, "warmup_eval_s": warm_eval_s,
             "total_ms": 1e3 * total, "total_ms_median": 1e3 * statistics.median(totals),
             "eval_ms": 1e3 * ev_mean, "neat_ms": 1e3 * (total - ev_mean),
@@ -102,12 +106,13 @@ def markdown(res: dict) -> str:
              f"{m['threads']}, torch {m['torch']}; reference_code, 300 steps, 1 env per genome", "",
              "Per generation: mean (median) over the timed generations; a fused-rollout rebuild (a new "
              "torch.compile) lands in the mean, not in the median. env-steps/s: of the mean evaluation.", "",
-             "| setting | genomes | mode | gens | warm-up s | eval ms/gen | NEAT ms/gen | total ms/gen | "
-             "us/genome | eval us/genome | env-steps/s | recompiles (spec rebuilds) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| setting | genomes | engine | mode | gens | warm-up s | eval ms/gen | NEAT ms/gen | "
+             "total ms/gen | us/genome | eval us/genome | env-steps/s | recompiles (spec rebuilds) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         rc = f"{r['recompiles']} ({r['fused_rebuilds']})" if r["compile"] else "-"
-        lines.append(f"| {r['setting']} | {r['genomes']} | {'compile' if r['compile'] else 'eager'} | "
+        lines.append(f"| {r['setting']} | {r['genomes']} | {r.get('engine', 'objects')} | "
+                     f"{'compile' if r['compile'] else 'eager'} | "
                      f"{r['generations']} | {r['warmup_s']:.2f} | "
                      f"{r['eval_ms']:.1f} ({r['eval_ms_median']:.1f}) | "
                      f"{r['neat_ms']:.1f} ({r['neat_ms_median']:.1f}) | "
@@ -126,11 +131,13 @@ def plot(res: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for compile, color in ((True, "C0"), (False, "C1")):
-        mode = "compile" if compile else "eager"
-        rows = sorted((r for r in res["rows"] if r["compile"] == compile and r["seeds"] == 1),
-                      key=lambda r: r["genomes"])
-        multi = [r for r in res["rows"] if r["compile"] == compile and r["seeds"] > 1]
+    kinds = sorted({(r.get("engine", "objects"), r["compile"]) for r in res["rows"]}, reverse=True)
+    for i, (engine, compile) in enumerate(kinds):
+        color = f"C{i}"
+        mode = f"{engine}, {'compile' if compile else 'eager'}"
+        mine = [r for r in res["rows"] if r["compile"] == compile and r.get("engine", "objects") == engine]
+        rows = sorted((r for r in mine if r["seeds"] == 1), key=lambda r: r["genomes"])
+        multi = [r for r in mine if r["seeds"] > 1]
         if rows:
             x = [r["genomes"] for r in rows]
             a1.plot(x, [r["total_ms_median"] for r in rows], "o-", color=color, label=f"{mode}: total")
@@ -172,6 +179,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--generations", type=int, default=5, help="timed generations after the warm-up")
     ap.add_argument("--generations-large", type=int, default=2)
     ap.add_argument("--large", type=int, default=5000, help="genomes from which --generations-large holds")
+    ap.add_argument("--engines", default="tables", help="NEAT engines, comma-separated: tables, objects")
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     ap.add_argument("--out-dir", default="runs/bench_scale/")
     args = ap.parse_args(argv)
@@ -181,16 +189,21 @@ def main(argv: list[str] | None = None) -> None:
     t_start = time.perf_counter()
     rows = []
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
+    for e in engines:
+        if e not in ENGINES:
+            ap.error(f"argument --engines: {e!r} is not one of {', '.join(ENGINES)}")
     for text in (s.strip() for s in args.settings.split(",") if s.strip()):
         seeds, pop = parse_setting(text)
         n = seeds * pop
         gens = args.generations_large if n >= args.large else args.generations
-        for mode in modes:
+        for engine, mode in ((e, m) for e in engines for m in modes):
             if mode == "compile" and n > args.compile_max:
                 continue
-            r = bench_one(seeds, pop, mode == "compile", gens)
+            r = bench_one(seeds, pop, mode == "compile", gens, engine)
             rows.append(r)
-            print(f"{r['setting']:>6} {mode:>7}: warm-up {r['warmup_s']:.2f} s, eval {r['eval_ms']:.1f} ms, "
+            print(f"{r['setting']:>6} {engine:>7} {mode:>7}: warm-up {r['warmup_s']:.2f} s, "
+                  f"eval {r['eval_ms']:.1f} ms, "
                   f"NEAT {r['neat_ms']:.1f} ms, total {r['total_ms']:.1f} ms per generation", flush=True)
     res = {"meta": {"torch": torch.__version__, "python": platform.python_version(),
                     "cpu_count": os.cpu_count(), "threads": args.threads, "platform": platform.platform(),

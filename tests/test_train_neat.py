@@ -57,6 +57,20 @@ def test_fused_compiled_evaluation_matches_eager():
     torch.testing.assert_close(sf, se, rtol=1e-5, atol=1e-5)
 
 
+def test_episode_loop_and_chunked_fusion_agree():
+    """CPU runs the episode as one torch.while_loop; other devices use unrolled chunks: same numbers."""
+    scn, cfg = small(pop=6)
+    loop = NeatTrainer(scn, cfg, [1], compile=True)
+    chunked = NeatTrainer(scn, cfg, [1], compile=True)
+    assert loop.evaluator.episode_loop and loop.evaluator.chunk == scn.num_steps
+    chunked.evaluator.episode_loop, chunked.evaluator.chunk = False, 10
+    genomes = loop.populations[0].ask()
+    fl, sl = loop.evaluator.evaluate(genomes)
+    fc, sc = chunked.evaluator.evaluate(genomes)
+    torch.testing.assert_close(fl, fc, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(sl, sc, rtol=1e-6, atol=1e-6)
+
+
 def test_seeds_batched_equal_independent_runs():
     scn, cfg = small(pop=8)
     both = NeatTrainer(scn, cfg, [4, 5])

@@ -7,6 +7,11 @@ import torch
 from ..neat.compile_population import PopulationModule, population_forward
 from ..sim import UavNomaEnv
 
+#: Depth capacity to start from: NEAT genomes reach 3-4 nodes deep within a few dozen generations, and
+#: each capacity growth compiles the fused rollout again (10-15 s here), while passes beyond a genome's
+#: depth are cheap (hidden slots only) and leave its outputs unchanged.
+MIN_DEPTH = 4
+
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
 
@@ -15,11 +20,12 @@ class PopulationEvaluator:
     """Evaluates N genomes x E envs each in `env` (which holds N * E envs, genome-major).
 
     One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
-    (and any compiled graph) survive. With `compile=True` (and LoS always) `chunk` steps of
-    forward -> argmax -> env physics run inside one `torch.compile`d call. The default chunk of 10
-    is the compile-time trade-off: on a 2-core CPU (published config, 50 genomes) 20-50 steps per
-    call save under 5% per step but compile 1.5-3x longer cold (about 24 s at 10, 37 s at 20,
-    79 s at 50), and every capacity growth compiles again.
+    (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
+    physics run compiled: on CPU the whole episode is one `torch.while_loop` whose body is one step
+    (one call per generation; the graph holds a single step, so it compiles about 3x faster cold than
+    10 unrolled steps, 11-14 s against 34-44 s on a 2-core CPU, at the same time per episode); on
+    other devices `chunk` unrolled steps per `torch.compile`d call (no host-side loop condition).
+    Every capacity growth compiles again.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
@@ -27,6 +33,9 @@ class PopulationEvaluator:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         T = env.scenario.num_steps
+        self.episode_loop = env.device.type == "cpu"
+        if self.episode_loop:
+            chunk = T
         self.chunk = next(c for c in range(min(chunk, T), 0, -1) if T % c == 0)  # divides num_steps
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
@@ -37,7 +46,8 @@ class PopulationEvaluator:
 
     def _load(self, genomes: list) -> PopulationModule:
         if self.net is None:
-            self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device)
+            self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device,
+                                        min_depth=MIN_DEPTH)
         else:
             self.net.load(genomes)
         return self.net
@@ -75,13 +85,21 @@ class PopulationEvaluator:
             return self._fused
         n, e, chunk = self.n, self.e, self.chunk
 
+        def one_step(state, alpha, obs, total_r, total_se, params):
+            scores = population_forward(obs, params, spec)  # [N, E, n_out]
+            out = step(state, alpha, scores.argmax(-1).view(n * e))
+            return out.state, out.alpha, out.obs, total_r + out.reward, total_se + out.se.sum(-1)
+
         def rollout_chunk(state, alpha, obs, total_r, total_se, params):
+            if self.episode_loop:  # all `chunk` (= num_steps) steps in one while_loop
+                def body(i, *carry):
+                    return (i + 1, *one_step(*carry, params))
+
+                i0 = torch.zeros((), dtype=torch.int64, device=state.device)
+                return torch.while_loop(lambda i, *carry: i < chunk, body,
+                                        (i0, state, alpha, obs, total_r, total_se))[1:]
             for _ in range(chunk):
-                scores = population_forward(obs, params, spec)  # [N, E, n_out]
-                out = step(state, alpha, scores.argmax(-1).view(n * e))
-                state, alpha, obs = out.state, out.alpha, out.obs
-                total_r = total_r + out.reward
-                total_se = total_se + out.se.sum(-1)
+                state, alpha, obs, total_r, total_se = one_step(state, alpha, obs, total_r, total_se, params)
             return state, alpha, obs, total_r, total_se
 
         # Every trainer and every capacity growth compiles this same code object anew (the scenario's
