@@ -265,3 +265,29 @@ def test_solves_xor():
             tp.tell(fitness(tp.ask(), tp))
         solved += tp.done and tp.best_genome.fitness >= cfg.neat.fitness_threshold
     assert solved >= 2  # neat-python's XOR example solves in ~100 generations
+
+
+def test_structural_mutations_when_columns_are_full():
+    """A new node or connection key when every column is taken grows the arrays mid-mutation."""
+    cfg = make_config()
+    genomes = random_genomes(cfg, 3, seed=2)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    from prosky.neat.innovation import InnovationTracker
+    from prosky.neat.tables.variation import add_connection, add_node
+
+    tracker = InnovationTracker(global_counter=10_000, next_node_key=5000)
+    rng = np.random.default_rng(3)
+    grew = 0
+    for _ in range(200):
+        t.compact(spare=0)  # no free column: the next new key must grow the arrays
+        width = t.n_on.shape[1], t.c_on.shape[1]
+        key = add_node(t, 0, cfg.genome, tracker, rng)
+        add_connection(t, 1, cfg.genome, tracker, rng)
+        grew += (t.n_on.shape[1], t.c_on.shape[1]) != width
+        if key is not None:
+            g = t.genome(0, 0)
+            assert g.nodes[key].bias == 0.0
+            check_genome(g, cfg)
+    assert grew > 50
+    for r in range(3):
+        check_genome(t.genome(r, r), cfg)

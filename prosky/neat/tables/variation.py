@@ -171,7 +171,8 @@ def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTr
     c = int(cols[rng.integers(len(cols))])
     i, o, w = int(t.conn_in[c]), int(t.conn_out[c]), float(t.c_w[row, c])
     key = tracker.split_node_key((i, o), RowNodes(t, row))
-    t.n_bias[row, _new_node(t, row, key, config, rng)] = 0.0
+    node = _new_node(t, row, key, config, rng)  # may grow the arrays: index them only afterwards
+    t.n_bias[row, node] = 0.0
     t.c_en[row, c] = False
     _set_connection(t, row, (i, key), 1.0, True, tracker.get_innovation_number(i, key, "add_node_in"))
     _set_connection(t, row, (key, o), w, True, tracker.get_innovation_number(key, o, "add_node_out"))
