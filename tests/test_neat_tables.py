@@ -291,3 +291,24 @@ def test_structural_mutations_when_columns_are_full():
     assert grew > 50
     for r in range(3):
         check_genome(t.genome(r, r), cfg)
+
+
+def test_reporters_work_with_the_table_engine():
+    import io
+
+    from prosky.neat import StatisticsReporter, StdOutReporter
+
+    cfg = Config.from_ini(PUBLISHED).replace(neat={"pop_size": 20})
+    tp = TablePopulation(cfg, seed=0)
+    out = io.StringIO()
+    stats = StatisticsReporter()
+    tp.add_reporter(StdOutReporter(True, stream=out))
+    tp.add_reporter(stats)
+    rng = np.random.default_rng(0)
+    values = [rng.random(20).tolist() for _ in range(3)]
+    for v in values:
+        tp.tell(v)
+    text = out.getvalue()
+    assert "Running generation 2" in text and "Mean genetic distance" in text
+    assert [g.fitness for g in stats.most_fit_genomes] == [max(v) for v in values]
+    assert stats.get_fitness_mean() == pytest.approx([sum(v) / 20 for v in values])
