@@ -312,3 +312,20 @@ def test_reporters_work_with_the_table_engine():
     assert "Running generation 2" in text and "Mean genetic distance" in text
     assert [g.fitness for g in stats.most_fit_genomes] == [max(v) for v in values]
     assert stats.get_fitness_mean() == pytest.approx([sum(v) / 20 for v in values])
+
+
+def test_ask_rows_iterate_as_genomes_and_run_works():
+    """ask() of the table engine reads like the object engine's list: len, iteration and indexing give
+    genomes, so Population.run's evaluate(genomes) contract holds; elites keep their fitness and come
+    before their species' children, as in the object engine."""
+    cfg = Config.from_ini(PUBLISHED).replace(neat={"pop_size": 12})
+    tp = TablePopulation(cfg, seed=1)
+    rows = tp.ask()
+    assert len(rows) == len(list(rows)) == 12
+    assert [g.key for g in rows] == tp.keys.tolist() and rows[3].key == int(tp.keys[3])
+    best = tp.run(lambda gs: [float(sum(c.enabled for c in g.connections.values())) for g in gs], 3)
+    assert tp.generation == 3 and best.fitness == max(best.fitness, 0.0)
+    elites = [m for m in tp.members if m.fitness is not None]
+    assert len(elites) >= cfg.reproduction.elitism
+    assert [m.key for m in tp.members[: len(elites)]] == [m.key for m in elites]  # one species: elites first
+    assert tp.best_genome is not tp.genome(0)

@@ -15,7 +15,7 @@ def _term(on_a, on_b, diff, c_w: float, c_dis: float) -> np.ndarray:
     both = on_a & on_b
     na, nb = on_a.sum(-1), on_b.sum(-1)
     disjoint = na + nb - 2 * both.sum(-1)
-    total = (diff * both).sum(-1) * c_w + c_dis * disjoint
+    total = np.where(both, diff, 0.0).sum(-1) * c_w + c_dis * disjoint  # absent cells never count
     size = np.maximum(na, nb)
     return np.where(size > 0, total / np.maximum(size, 1), 0.0)
 

@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
-from typing import NamedTuple
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -42,14 +41,29 @@ from prosky.neat.tables.speciation import speciate
 from prosky.neat.tables.variation import crossover, mutate_attributes, mutate_structure
 
 
-class GenomeRows(NamedTuple):
-    """The current generation: rows 0..len(keys)-1 of ``table``, genome keys aligned."""
+class GenomeRows:
+    """The current generation: rows 0..len(keys)-1 of ``table``, genome keys aligned.
 
-    table: GeneTable
-    keys: np.ndarray
+    Reads like the object engine's ``ask()`` list (``len``, iteration and ``rows[i]`` give object
+    ``Genome``s, built on demand), while ``PopulationModule.load`` reads the arrays directly.
+    """
+
+    __slots__ = ("table", "keys")
+
+    def __init__(self, table: GeneTable, keys: np.ndarray) -> None:
+        self.table, self.keys = table, keys
 
     def __len__(self) -> int:
         return len(self.keys)
+
+    def __getitem__(self, i: int) -> Genome:
+        if not -len(self.keys) <= i < len(self.keys):
+            raise IndexError(f"genome index {i} out of range for {len(self.keys)} genomes")
+        i %= len(self.keys)
+        return self.table.genome(i, int(self.keys[i]))
+
+    def __iter__(self) -> Iterator[Genome]:
+        return (self.table.genome(i, int(k)) for i, k in enumerate(self.keys.tolist()))
 
     def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(enabled connections per genome [P], source [E], target [E], weight [E]), genome-major:
@@ -183,7 +197,7 @@ class TablePopulation(AskTellLoop):
         best = self.genome(i) if improved or self.reporters.reporters else None
         self.reporters.post_evaluate(self.config, self.population, self.species, best)
         if improved:
-            self.best_genome = best
+            self.best_genome = best.copy()  # reporters got ``best`` itself
         if not self.config.neat.no_fitness_termination:
             if self.fitness_criterion(values) >= self.config.neat.fitness_threshold:
                 self.reporters.found_solution(self.config, self.generation, best or self.genome(i))
@@ -232,21 +246,22 @@ class TablePopulation(AskTellLoop):
         if not spawns:
             return False
         elitism, survival = cfg.reproduction.elitism, cfg.reproduction.survival_threshold
-        elite_rows: list[int] = []
-        elite_keys: list[int] = []
+        elites: list[Member] = []
         fitter: list[int] = []
         other: list[int] = []
+        order: list[tuple[int, int]] = []  # the object engine's order: per species, elites then children
         for s, spawn in spawns:
             spawn = max(spawn, elitism)
             old = sorted(s.members.values(), key=lambda m: (m.fitness, m.key), reverse=True)
             s.members = {}
             self.species.species[s.key] = s
             for m in old[:elitism]:
-                elite_rows.append(m.row)
-                elite_keys.append(m.key)
+                order.append((0, len(elites)))
+                elites.append(m)
                 spawn -= 1
             if spawn <= 0:
                 continue
+            order += [(1, len(fitter) + j) for j in range(spawn)]
             parents = old[: max(2, int(math.ceil(survival * len(old))))]
             picks = rng.integers(len(parents), size=(2, spawn)).tolist()
             for i, j in zip(*picks, strict=True):
@@ -256,17 +271,23 @@ class TablePopulation(AskTellLoop):
                 fitter.append(a.row)
                 other.append(b.row)
         sids = sorted(self.species.species)
-        E, C = len(elite_rows), len(fitter)
+        E, C = len(elites), len(fitter)
         old_table = self.table
-        t = old_table.take(elite_rows + fitter + [self.reps[sid] for sid in sids])
-        children = slice(E, E + C)
-        crossover(t, children, old_table.take(other), rng)
-        mutate_structure(t, range(E, E + C), cfg.genome, self.innovation, rng)
+        # rows in the object engine's order (per species: elites, then children), representatives last
+        t = old_table.take([elites[i].row if kind == 0 else fitter[i] for kind, i in order]
+                           + [self.reps[sid] for sid in sids])
+        children = np.array([r for r, (kind, _) in enumerate(order) if kind == 1], np.int64)
+        crossover(t, children, old_table.take(other), rng)  # children appear in fitter/other order
+        mutate_structure(t, children.tolist(), cfg.genome, self.innovation, rng)
         mutate_attributes(t, children, cfg.genome, rng)
         t.compact()
         self.table = t
-        self.keys = np.array(elite_keys + self._new_keys(C), np.int64)
+        child_keys = self._new_keys(C)
+        self.keys = np.array([elites[i].key if kind == 0 else child_keys[i] for kind, i in order], np.int64)
         self.members = [Member(int(k), r) for r, k in enumerate(self.keys)]
+        for r, (kind, i) in enumerate(order):
+            if kind == 0:  # an elite keeps its fitness until evaluated again, as in the object engine
+                self.members[r].fitness = elites[i].fitness
         self.reps = {sid: E + C + j for j, sid in enumerate(sids)}
         return True
 

@@ -8,6 +8,8 @@ Python, since each is rare and touches a handful of genes. The randomness is a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from prosky.neat.genes import BoolAttr, FloatAttr, StringAttr
@@ -83,8 +85,9 @@ def mutate_choice(values: np.ndarray, rule: StringAttr, rng: np.random.Generator
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
-def crossover(t: GeneTable, rows: slice, other: GeneTable, rng: np.random.Generator) -> None:
-    """Cross rows ``rows`` of ``t`` (the fitter parents' copies) with ``other``'s rows, in place.
+def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.random.Generator) -> None:
+    """Cross rows ``rows`` of ``t`` (the fitter parents' copies; a slice or row indices) with
+    ``other``'s rows (aligned with them), in place.
 
     ``configure_crossover``'s rules: a child has exactly the fitter parent's genes. Connection
     genes with the same key and innovation in both parents take each attribute from either with
@@ -106,7 +109,8 @@ def crossover(t: GeneTable, rows: slice, other: GeneTable, rng: np.random.Genera
 
 
 # ---- attribute mutation of whole rows ------------------------------------------------------------------
-def mutate_attributes(t: GeneTable, rows: slice, config: GenomeConfig, rng: np.random.Generator) -> None:
+def mutate_attributes(t: GeneTable, rows: slice | np.ndarray, config: GenomeConfig,
+                      rng: np.random.Generator) -> None:
     """Every gene of rows ``rows``: weight and enabled, then the node attributes (cells without a gene
     too, which nothing reads)."""
     a = config.attrs
@@ -230,7 +234,7 @@ def delete_connection(t: GeneTable, row: int, rng: np.random.Generator) -> tuple
     return int(t.conn_in[c]), int(t.conn_out[c])
 
 
-def mutate_structure(t: GeneTable, rows: range, config: GenomeConfig, tracker: InnovationTracker,
+def mutate_structure(t: GeneTable, rows: Sequence[int], config: GenomeConfig, tracker: InnovationTracker,
                      rng: np.random.Generator) -> None:
     """The structural step of ``mutate`` for rows ``rows``: each kind with its own probability, or
     exactly one by ``single_structural_mutation``, in the object engine's order."""
