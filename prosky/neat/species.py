@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 from prosky.neat.genome import Genome
 from prosky.neat.reporting import ReporterSet
 from prosky.neat.sections import GenomeConfig, SpeciesSetConfig
@@ -98,8 +101,19 @@ class SpeciesSet:
                 new_members[best_sid] = [gid]
             else:
                 new_members[best_sid].append(gid)
+        self.install(new_reps, new_members, population, generation)
+        if reporters is not None and reporters.reporters and len(population) > 1:
+            values = list(distances.distances.values())
+            reporters.info(f"Mean genetic distance {mean(values):.3f}, "
+                           f"standard deviation {stdev(values):.3f}")
+
+    def install(self, new_reps: Mapping[int, int], new_members: Mapping[int, list[int]],
+                population: Mapping[int, Any], generation: int) -> None:
+        """Make the outcome of a speciation current: species key -> representative's genome key, species
+        key -> member genome keys (in order), genome key -> the object stored as member. Species without
+        a representative go (only if there were more species than genomes); new keys get a Species."""
         for sid in [sid for sid in self.species if sid not in new_reps]:
-            del self.species[sid]  # only if there were more species than genomes
+            del self.species[sid]
         self.genome_to_species = {}
         for sid in sorted(new_reps):
             s = self.species.get(sid)
@@ -109,10 +123,6 @@ class SpeciesSet:
             for gid in members:
                 self.genome_to_species[gid] = sid
             s.update(population[new_reps[sid]], {gid: population[gid] for gid in members})
-        if reporters is not None and reporters.reporters and len(population) > 1:
-            values = list(distances.distances.values())
-            reporters.info(f"Mean genetic distance {mean(values):.3f}, "
-                           f"standard deviation {stdev(values):.3f}")
 
     def get_species_id(self, genome_key: int) -> int:
         """The species key of a current genome."""

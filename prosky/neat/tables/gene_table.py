@@ -123,23 +123,6 @@ class GeneTable:
             setattr(t, f, getattr(self, f)[rows])
         return t
 
-    def append_rows(self, other: GeneTable) -> None:
-        """Append ``other``'s rows; ``other`` must share this table's columns (made by ``take``)."""
-        if other.conn_col != self.conn_col or other.node_col != self.node_col:
-            raise ValueError("other: tables must have the same columns")
-        for f in CONN_FIELDS + NODE_FIELDS:
-            a, b = getattr(self, f), getattr(other, f)
-            width = max(a.shape[1], b.shape[1])
-            c = np.zeros((a.shape[0] + b.shape[0], width), a.dtype)
-            c[: a.shape[0], : a.shape[1]] = a
-            c[a.shape[0]:, : b.shape[1]] = b
-            setattr(self, f, c)
-        for f, n in (("conn_in", self.c_on.shape[1]), ("conn_out", self.c_on.shape[1]),
-                     ("node_key", self.n_on.shape[1])):
-            a = getattr(self, f)
-            if len(a) < n:
-                setattr(self, f, np.concatenate([a, np.zeros(n - len(a), a.dtype)]))
-
     def sizes(self, rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(node genes, enabled connection genes) of the first ``rows`` rows (all by default)."""
         r = self.rows if rows is None else rows
@@ -178,11 +161,6 @@ class GeneTable:
             g.connections[k] = ConnectionGene(k, float(self.c_w[row, c]), bool(self.c_en[row, c]),
                                               int(self.c_innov[row, c]))
         return g
-
-    def row_connections(self, row: int) -> list[tuple[int, int]]:
-        """Keys of the connection genes of ``row`` (enabled or not), in column order."""
-        cols = np.flatnonzero(self.c_on[row, : self.K])
-        return list(zip(self.conn_in[cols].tolist(), self.conn_out[cols].tolist(), strict=True))
 
     def has_node(self, row: int, key: int) -> bool:
         """Whether genome ``row`` has a gene for node ``key``."""

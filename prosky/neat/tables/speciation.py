@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from prosky.neat.config import Config
-from prosky.neat.species import Species, SpeciesSet
+from prosky.neat.species import SpeciesSet
 from prosky.neat.tables.distance import distances
 from prosky.neat.tables.gene_table import GeneTable
 
@@ -64,15 +64,8 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
         d = np.vstack([d, distances(t, [rest[end]], rest, gc)])
         pos = end + 1
     seen.append(d.ravel())
-    for sid in [sid for sid in species_set.species if sid not in new_reps]:
-        del species_set.species[sid]  # only if there were more species than genomes
-    species_set.genome_to_species = {}
-    for sid in sorted(new_reps):
-        s = species_set.species.get(sid)
-        if s is None:
-            s = species_set.species[sid] = Species(sid, generation)
-        rows = groups[sid]
-        for r in rows:
-            species_set.genome_to_species[int(keys[r])] = sid
-        s.update(members[new_reps[sid]], {int(keys[r]): members[r] for r in rows})
+    key = keys.tolist()
+    species_set.install({sid: key[r] for sid, r in new_reps.items()},
+                        {sid: [key[r] for r in rows] for sid, rows in groups.items()},
+                        {key[r]: members[r] for r in range(P)}, generation)
     return new_reps, np.concatenate(seen).tolist()
