@@ -11,6 +11,7 @@ import torch
 from prosky.neat import compile_genome
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
+from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
 TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
@@ -69,6 +70,22 @@ def test_episode_loop_and_chunked_fusion_agree():
     fc, sc = chunked.evaluator.evaluate(genomes)
     torch.testing.assert_close(fl, fc, rtol=1e-6, atol=1e-6)
     torch.testing.assert_close(sl, sc, rtol=1e-6, atol=1e-6)
+
+
+def test_episode_loop_unroll_gives_the_same_numbers():
+    """The episode loop's body may hold several steps (UNROLL; a divisor of num_steps is used)."""
+    scn, cfg = small(pop=6)
+    tr = NeatTrainer(scn, cfg, [1], compile=True)
+    genomes = tr.populations[0].ask()
+    one = PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=1)
+    seven = PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=7)  # 60 steps: 6 per iteration
+    assert (one.unroll, seven.unroll) == (1, 6)
+    f1, s1 = one.evaluate(genomes)
+    f, s = seven.evaluate(genomes)
+    torch.testing.assert_close(f, f1, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(s, s1, rtol=1e-6, atol=1e-6)
+    with pytest.raises(ValueError, match="unroll: must be an integer >= 1"):
+        PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=0)
 
 
 def test_seeds_batched_equal_independent_runs():

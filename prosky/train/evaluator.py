@@ -12,6 +12,18 @@ from ..sim import UavNomaEnv
 #: depth are cheap (hidden slots only) and leave its outputs unchanged.
 MIN_DEPTH = 4
 
+#: Steps per iteration of the CPU episode loop (a divisor of num_steps is used). Each iteration of the
+#: generated loop allocates every buffer of its body at about 2.7 us each in Python on a 2-core CPU (14 for
+#: one step at pop 50), and the carried state is allocated once per iteration, not per step: 3 steps per
+#: iteration took 20 ms an episode against 25 ms for 1, and 5 gained under 1 ms more for a longer compile
+#: (benchmarks/bench_unroll.py).
+UNROLL = 3
+
+#: Inductor options of the fused rollout: no size, alignment and scalar asserts on its tensors. The
+#: generated wrapper checks every input of the loop body on every iteration (about 2 us each), and the
+#: inputs are the rollout's own fixed buffers (dynamo's guards check the outer call's arguments).
+INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_asserts": False}
+
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
 
@@ -21,15 +33,15 @@ class PopulationEvaluator:
 
     One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
     (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
-    physics run compiled: on CPU the whole episode is one `torch.while_loop` whose body is one step
-    (one call per generation; the graph holds a single step, so it compiles about 3x faster cold than
-    10 unrolled steps, 11-14 s against 34-44 s on a 2-core CPU, at the same time per episode); on
-    other devices `chunk` unrolled steps per `torch.compile`d call (no host-side loop condition).
+    physics run compiled: on CPU the whole episode is one `torch.while_loop` (one call per generation)
+    whose body is `unroll` steps (the graph holds a few steps, so it compiles
+    several times faster than long unrolled chunks); on other devices `chunk` unrolled steps per
+    `torch.compile`d call (no host-side loop condition).
     Every capacity growth compiles again.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
-                 compile: bool = False, chunk: int = 10) -> None:
+                 compile: bool = False, chunk: int = 10, unroll: int = UNROLL) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         T = env.scenario.num_steps
@@ -37,6 +49,9 @@ class PopulationEvaluator:
         if self.episode_loop:
             chunk = T
         self.chunk = next(c for c in range(min(chunk, T), 0, -1) if T % c == 0)  # divides num_steps
+        if not isinstance(unroll, int) or unroll < 1:
+            raise ValueError(f"unroll: must be an integer >= 1, got {unroll!r}")
+        self.unroll = next(c for c in range(min(unroll, self.chunk), 0, -1) if self.chunk % c == 0)
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
         self.compile = compile and env.scenario.los_model == "always"
@@ -83,7 +98,7 @@ class PopulationEvaluator:
         key = (spec, id(self.env.users), id(self.env.clusters))  # new layouts mean new physics constants
         if self._fused is not None and self._fused_spec == key:
             return self._fused
-        n, e, chunk = self.n, self.e, self.chunk
+        n, e, chunk, unroll = self.n, self.e, self.chunk, self.unroll
 
         def one_step(state, alpha, obs, total_r, total_se, params):
             scores = population_forward(obs, params, spec)  # [N, E, n_out]
@@ -93,10 +108,12 @@ class PopulationEvaluator:
         def rollout_chunk(state, alpha, obs, total_r, total_se, params):
             if self.episode_loop:  # all `chunk` (= num_steps) steps in one while_loop
                 def body(i, *carry):
-                    return (i + 1, *one_step(*carry, params))
+                    for _ in range(unroll):
+                        carry = one_step(*carry, params)
+                    return (i + 1, *carry)
 
                 i0 = torch.zeros((), dtype=torch.int64, device=state.device)
-                return torch.while_loop(lambda i, *carry: i < chunk, body,
+                return torch.while_loop(lambda i, *carry: i < chunk // unroll, body,
                                         (i0, state, alpha, obs, total_r, total_se))[1:]
             for _ in range(chunk):
                 state, alpha, obs, total_r, total_se = one_step(state, alpha, obs, total_r, total_se, params)
@@ -106,6 +123,6 @@ class PopulationEvaluator:
         # constants are baked in), so a process that trains several scenarios, like an R_min sweep,
         # passes dynamo's default limit of 8 graphs per code object: allow many more.
         torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False)
+        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False, options=INDUCTOR_OPTIONS)
         self._fused_spec = key
         return self._fused
