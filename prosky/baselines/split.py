@@ -20,6 +20,7 @@ and the feasible gain set is upward closed: the oracle's position search relies 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import torch
@@ -60,8 +61,7 @@ def scenario_clusters(scn: Scenario, dtype: torch.dtype = torch.float64) -> Clus
 
 def expand(cl: Clusters, n: int) -> Clusters:
     """Clusters of one layout repeated for n configurations ([1, .] -> [n, .])."""
-    return Clusters(cl.first.expand(n, -1), cl.second.expand(n, -1), cl.partner.expand(n, -1),
-                    cl.is_first.expand(n, -1))
+    return Clusters(*(getattr(cl, f.name).expand(n, -1) for f in dataclasses.fields(cl)))
 
 
 def check_los(scn: Scenario) -> None:

@@ -16,13 +16,15 @@ class Clusters:
     first, second [B, K]: user indices of each pair (first < second; the state's share belongs to
     `first`). partner [B, U]: the other user of each user's cluster (itself when alone).
     is_first [B, U]: True for a pair's first user and for a single user (SIC tie-break: on equal
-    gains the first user is decoded as the strong one).
+    gains the first user is decoded as the strong one). pair [B, U]: the pair each user belongs to
+    (0 for a single user, whose partner is itself).
     """
 
     first: torch.Tensor
     second: torch.Tensor
     partner: torch.Tensor
     is_first: torch.Tensor
+    pair: torch.Tensor
 
     @property
     def num_pairs(self) -> int:
@@ -57,15 +59,24 @@ def make_clusters(users: torch.Tensor, scheme: str = "index", reference: torch.T
     partner.scatter_(1, second, first)
     is_first = torch.ones(B, U, dtype=torch.bool, device=dev)
     is_first.scatter_(1, second, False)
-    return Clusters(first, second, partner, is_first)
+    pair = torch.zeros(B, U, dtype=torch.long, device=dev)
+    k = torch.arange(K, device=dev).expand(B, K)
+    pair.scatter_(1, first, k)
+    pair.scatter_(1, second, k)
+    return Clusters(first, second, partner, is_first, pair)
 
 
 def user_shares(share: torch.Tensor, clusters: Clusters, num_users: int) -> torch.Tensor:
-    """Per-user power shares alpha [B, U] from the pairs' first-user shares [B, K] (single users: 1)."""
-    alpha = torch.ones(share.shape[0], num_users, dtype=share.dtype, device=share.device)
-    alpha.scatter_(1, clusters.first, share)
-    alpha.scatter_(1, clusters.second, 1.0 - share)
-    return alpha
+    """Per-user power shares alpha [B, U] from the pairs' first-user shares [B, K] (single users: 1).
+
+    A gather and two selects (no scatter), so that a compiled step computes alpha inline where it is
+    read instead of materialising it.
+    """
+    if share.shape[-1] == 0:  # a lone user: no pair to read
+        return torch.ones(share.shape[0], num_users, dtype=share.dtype, device=share.device)
+    s = share.gather(1, clusters.pair)  # [B, U]: each user's pair's first-user share
+    alone = clusters.partner == torch.arange(num_users, device=share.device)
+    return torch.where(alone, 1.0, torch.where(clusters.is_first, s, 1.0 - s))
 
 
 def is_weak(snr: torch.Tensor, clusters: Clusters) -> torch.Tensor:
