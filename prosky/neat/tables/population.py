@@ -77,7 +77,10 @@ class GenomeRows:
         """(found, bias, response, activation id, aggregation id) of node ``keys[i]`` of genome ``p[i]``
         (ids -1 where the name is not in act_id / agg_id): what ``plan_population`` reads."""
         t = self.table
-        cols = np.array([t.node_col.get(k, -1) for k in keys.tolist()], np.int64)
+        node_keys = t.node_key[: t.N]
+        order = np.argsort(node_keys, kind="stable")
+        pos = np.minimum(np.searchsorted(node_keys[order], keys), max(t.N - 1, 0))
+        cols = np.where(node_keys[order[pos]] == keys, order[pos], -1) if t.N else np.full(len(keys), -1)
         safe = np.maximum(cols, 0)
         found = (cols >= 0) & t.n_on[p, safe]
         act = np.array([act_id.get(n, -1) for n in t.act_names], np.int64)[t.n_act[p, safe]]
