@@ -53,16 +53,18 @@ def choice_init(rule: StringAttr, rng: np.random.Generator) -> int:
 
 
 def mutate_float(values: np.ndarray, rule: FloatAttr, rng: np.random.Generator) -> np.ndarray:
-    """``FloatAttr.mutate`` on every cell: perturb (clamped), else replace, else keep."""
+    """``FloatAttr.mutate`` on every cell: perturb (clamped), else replace, else keep. Draws one uniform
+    per cell, then normals only for the cells perturbed or replaced."""
     if not rule.can_change:
         return values
     r = rng.random(values.shape)
-    perturb = r < rule.mutate_rate
-    out = np.where(perturb, np.clip(values + rng.normal(0.0, rule.mutate_power, values.shape),
-                                    rule.min_value, rule.max_value), values)
+    out = values.copy()
+    perturb = np.flatnonzero(r < rule.mutate_rate)
+    out.flat[perturb] = np.clip(out.flat[perturb] + rng.normal(0.0, rule.mutate_power, len(perturb)),
+                                rule.min_value, rule.max_value)
     if rule.replace_rate > 0:
-        replace = ~perturb & (r < rule.replace_rate + rule.mutate_rate)
-        out = np.where(replace, float_init(rule, rng, values.shape), out)
+        replace = np.flatnonzero((r >= rule.mutate_rate) & (r < rule.replace_rate + rule.mutate_rate))
+        out.flat[replace] = float_init(rule, rng, len(replace))
     return out
 
 
@@ -72,16 +74,40 @@ def mutate_bool(values: np.ndarray, rule: BoolAttr, rng: np.random.Generator) ->
     to_true = rule.mutate_rate + rule.rate_to_true_add
     if to_false <= 0 and to_true <= 0:
         return values
-    redraw = rng.random(values.shape) < np.where(values, to_false, to_true)
-    return np.where(redraw, rng.random(values.shape) < 0.5, values)
+    redraw = np.flatnonzero(rng.random(values.shape) < np.where(values, to_false, to_true))
+    out = values.copy()
+    out.flat[redraw] = rng.random(len(redraw)) < 0.5
+    return out
 
 
 def mutate_choice(values: np.ndarray, rule: StringAttr, rng: np.random.Generator) -> np.ndarray:
     """``StringAttr.mutate`` on every cell: with p = mutate_rate, a uniform option (index)."""
     if not rule.can_change:
         return values
-    redraw = rng.random(values.shape) < rule.mutate_rate
-    return np.where(redraw, rng.integers(len(rule.options), size=values.shape), values).astype(values.dtype)
+    redraw = np.flatnonzero(rng.random(values.shape) < rule.mutate_rate)
+    out = values.copy()
+    out.flat[redraw] = rng.integers(len(rule.options), size=len(redraw))
+    return out
+
+
+def _rows(t: GeneTable, rows: slice | np.ndarray) -> np.ndarray:
+    """``rows`` as absolute row indices."""
+    return np.arange(t.rows)[rows] if isinstance(rows, slice) else np.asarray(rows, np.int64)
+
+
+def _cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray) -> np.ndarray:
+    """The values of ``field`` at ``cells``: flat indices into the block ``rows`` x the first ``width``
+    columns."""
+    return getattr(t, field)[rows, :width].reshape(-1)[cells]
+
+
+def _set_cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray,
+               values: np.ndarray) -> None:
+    """Write ``values`` at ``cells`` (as in ``_cells``) of ``field``."""
+    arr = getattr(t, field)
+    block = arr[rows, :width]  # a copy: rows are indices
+    block.reshape(-1)[cells] = values
+    arr[rows, :width] = block
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
@@ -93,35 +119,40 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     genes with the same key and innovation in both parents take each attribute from either with
     p = 1/2, and end disabled with p = 0.75 if either parent's copy is disabled; node genes both
     parents have mix attributes 50/50. ``other`` must have ``t``'s columns (both made by ``take``
-    of one table); the same genome as both parents gives a copy.
+    of one table); the same genome as both parents gives a copy. Only the genes both parents hold are
+    read and drawn for.
     """
-    on, w, en, innov = t.c_on[rows], t.c_w[rows], t.c_en[rows], t.c_innov[rows]
-    match = on & other.c_on & (innov == other.c_innov)
-    u = rng.random((3,) + on.shape)
-    t.c_w[rows] = np.where(match & (u[0] <= 0.5), other.c_w, w)
-    pick = np.where(u[1] > 0.5, en, other.c_en) & (u[2] >= 0.75)
-    t.c_en[rows] = np.where(match & ~(en & other.c_en), pick, en)
-    nmatch = t.n_on[rows] & other.n_on
-    un = rng.random((5,) + nmatch.shape)
+    rows, every = _rows(t, rows), np.arange(other.rows)
+    K, N = t.K, t.N
+    same = t.c_innov[rows, :K] == other.c_innov[:, :K]
+    match = np.flatnonzero(t.c_on[rows, :K] & other.c_on[:, :K] & same)  # flat cells of rows x K
+    u = rng.random((3, len(match)))
+    w, en = _cells(t, "c_w", rows, K, match), _cells(t, "c_en", rows, K, match)
+    their_w, their_en = _cells(other, "c_w", every, K, match), _cells(other, "c_en", every, K, match)
+    _set_cells(t, "c_w", rows, K, match, np.where(u[0] <= 0.5, their_w, w))
+    pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= 0.75)
+    _set_cells(t, "c_en", rows, K, match, np.where(en & their_en, en, pick))
+    nmatch = np.flatnonzero(t.n_on[rows, :N] & other.n_on[:, :N])
+    un = rng.random((5, len(nmatch)))
     for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
-        mine = getattr(t, f)
-        mine[rows] = np.where(nmatch & (un[i] <= 0.5), getattr(other, f), mine[rows])
+        mine, theirs = _cells(t, f, rows, N, nmatch), _cells(other, f, every, N, nmatch)
+        _set_cells(t, f, rows, N, nmatch, np.where(un[i] <= 0.5, theirs, mine))
 
 
 # ---- attribute mutation of whole rows ------------------------------------------------------------------
 def mutate_attributes(t: GeneTable, rows: slice | np.ndarray, config: GenomeConfig,
                       rng: np.random.Generator) -> None:
-    """Every gene of rows ``rows``: weight and enabled, then the node attributes (cells without a gene
-    too, which nothing reads)."""
+    """Every gene of rows ``rows``: weight and enabled, then the node attributes (only cells that hold a
+    gene are drawn for, so the cost follows the number of genes, not rows x columns)."""
     a = config.attrs
-    t.c_w[rows] = mutate_float(t.c_w[rows], a["weight"], rng)
-    t.c_en[rows] = mutate_bool(t.c_en[rows], a["enabled"], rng)
-    for name, field in FLOAT_NODE_ATTRS:
-        arr = getattr(t, field)
-        arr[rows] = mutate_float(arr[rows], a[name], rng)
-    for name, field in CHOICE_NODE_ATTRS:
-        arr = getattr(t, field)
-        arr[rows] = mutate_choice(arr[rows], a[name], rng)
+    rows = _rows(t, rows)
+    held = np.flatnonzero(t.c_on[rows, : t.K])
+    _set_cells(t, "c_w", rows, t.K, held, mutate_float(_cells(t, "c_w", rows, t.K, held), a["weight"], rng))
+    _set_cells(t, "c_en", rows, t.K, held, mutate_bool(_cells(t, "c_en", rows, t.K, held), a["enabled"], rng))
+    held = np.flatnonzero(t.n_on[rows, : t.N])
+    for attrs, mutate in ((FLOAT_NODE_ATTRS, mutate_float), (CHOICE_NODE_ATTRS, mutate_choice)):
+        for name, field in attrs:
+            _set_cells(t, field, rows, t.N, held, mutate(_cells(t, field, rows, t.N, held), a[name], rng))
 
 
 # ---- structural mutations, one row at a time ------------------------------------------------------------
