@@ -40,13 +40,14 @@ def genomes_at(config: Config, generation: int, seed: int = 0) -> list:
     return pop.ask()
 
 
-def module_at(ref: str):
-    """prosky/neat/population_plan.py as of git revision `ref`, imported under another name."""
-    text = subprocess.run(["git", "show", f"{ref}:prosky/neat/population_plan.py"], cwd=ROOT, check=True,
+def module_at(ref: str, relpath: str = "prosky/neat/population_plan.py"):
+    """The file `relpath` as of git revision `ref`, imported under another name."""
+    text = subprocess.run(["git", "show", f"{ref}:{relpath}"], cwd=ROOT, check=True,
                           capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "population_plan_baseline.py"
+    name = Path(relpath).stem + "_baseline"
+    path = Path(tempfile.mkdtemp()) / f"{name}.py"
     path.write_text(text)
-    spec = importlib.util.spec_from_file_location("population_plan_baseline", path)
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

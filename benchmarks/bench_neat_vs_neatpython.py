@@ -232,9 +232,14 @@ def run(args) -> dict:
         f = full[engine] = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
                             "graphs_compiled": graphs_compiled() - graphs0,
                             "best_fitness_last": tr.history[-1]["charts/best_fitness"],
-                            "mean_connections_last": tr.history[-1]["neat/mean_connections"]}
+                            "mean_connections_last": tr.history[-1]["neat/mean_connections"],
+                            "capacities_last": tr.evaluator.net.capacities}
+        steps = tr.env.num_envs * scn.num_steps  # per generation; SPS = steps / the generation's seconds
+        gen_s = [steps / h["charts/SPS"] for h in tr.history]
+        f["slow_generations"] = [(g, round(x, 2)) for g, x in enumerate(gen_s) if x > 1.0]  # compiles
         print(f"full run, {engine}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s, "
-              f"{f['graphs_compiled']} graphs compiled")
+              f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
+              f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
 
     # neat-python's loop on genomes as small as they get late in a run (the deletions shrink them)
     last = [f["mean_connections_last"] for f in full.values()]
