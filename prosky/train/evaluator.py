@@ -12,6 +12,12 @@ from ..sim import UavNomaEnv
 #: depth are cheap (hidden slots only) and leave its outputs unchanged.
 MIN_DEPTH = 4
 
+#: Hidden-slot capacity to start from. Published-config runs of 1000 generations often outgrow 8: two of
+#: the three seed-0 runs whose compiles were recorded (one per engine, at generations 625 and 792), and
+#: each growth compiled again for about 12 s. 16 slots cost about 3-4 ms an episode more than 8 at pop 50
+#: (benchmarks/bench_unroll.py --hidden 8 16: min 23.0 against 19.6-19.9 ms).
+MIN_HIDDEN = 16
+
 #: Steps per iteration of the CPU episode loop (a divisor of num_steps is used). Each iteration of the
 #: generated loop allocates every buffer of its body at about 2.7 us each in Python on a 2-core CPU (14 for
 #: one step at pop 50), and the carried state is allocated once per iteration, not per step: 3 steps per
@@ -62,7 +68,7 @@ class PopulationEvaluator:
     def _load(self, genomes: list) -> PopulationModule:
         if self.net is None:
             self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device,
-                                        min_depth=MIN_DEPTH)
+                                        min_depth=MIN_DEPTH, min_hidden=MIN_HIDDEN)
         else:
             self.net.load(genomes)
         return self.net
