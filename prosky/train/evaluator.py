@@ -40,10 +40,9 @@ class PopulationEvaluator:
     One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
     (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
     physics run compiled: on CPU the whole episode is one `torch.while_loop` (one call per generation)
-    whose body is `unroll` steps (the graph holds a few steps, so it compiles
-    several times faster than long unrolled chunks); on other devices `chunk` unrolled steps per
-    `torch.compile`d call (no host-side loop condition).
-    Every capacity growth compiles again.
+    whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
+    unrolled chunks); on other devices `chunk` unrolled steps per `torch.compile`d call (no host-side
+    loop condition). Every capacity growth compiles again.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
