@@ -8,7 +8,7 @@ Python, since each is rare and touches a handful of genes. The randomness is a
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -101,12 +101,14 @@ def _cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.nda
     return getattr(t, field)[rows, :width].reshape(-1)[cells]
 
 
-def _set_cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray,
-               values: np.ndarray) -> None:
-    """Write ``values`` at ``cells`` (as in ``_cells``) of ``field``."""
+def _update_cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray,
+                  change: Callable[[np.ndarray], np.ndarray]) -> None:
+    """Replace the values of ``field`` at ``cells`` (as in ``_cells``) by ``change(values)``, in place,
+    copying the block once."""
     arr = getattr(t, field)
     block = arr[rows, :width]  # a copy: rows are indices
-    block.reshape(-1)[cells] = values
+    flat = block.reshape(-1)
+    flat[cells] = change(flat[cells])
     arr[rows, :width] = block
 
 
@@ -127,16 +129,19 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     same = t.c_innov[rows, :K] == other.c_innov[:, :K]
     match = np.flatnonzero(t.c_on[rows, :K] & other.c_on[:, :K] & same)  # flat cells of rows x K
     u = rng.random((3, len(match)))
-    w, en = _cells(t, "c_w", rows, K, match), _cells(t, "c_en", rows, K, match)
     their_w, their_en = _cells(other, "c_w", every, K, match), _cells(other, "c_en", every, K, match)
-    _set_cells(t, "c_w", rows, K, match, np.where(u[0] <= 0.5, their_w, w))
-    pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= 0.75)
-    _set_cells(t, "c_en", rows, K, match, np.where(en & their_en, en, pick))
+    _update_cells(t, "c_w", rows, K, match, lambda w: np.where(u[0] <= 0.5, their_w, w))
+
+    def cross_enabled(en: np.ndarray) -> np.ndarray:
+        pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= 0.75)
+        return np.where(en & their_en, en, pick)
+
+    _update_cells(t, "c_en", rows, K, match, cross_enabled)
     nmatch = np.flatnonzero(t.n_on[rows, :N] & other.n_on[:, :N])
     un = rng.random((5, len(nmatch)))
     for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
-        mine, theirs = _cells(t, f, rows, N, nmatch), _cells(other, f, every, N, nmatch)
-        _set_cells(t, f, rows, N, nmatch, np.where(un[i] <= 0.5, theirs, mine))
+        theirs, take = _cells(other, f, every, N, nmatch), un[i] <= 0.5
+        _update_cells(t, f, rows, N, nmatch, lambda mine, k=take, o=theirs: np.where(k, o, mine))
 
 
 # ---- attribute mutation of whole rows ------------------------------------------------------------------
@@ -147,12 +152,12 @@ def mutate_attributes(t: GeneTable, rows: slice | np.ndarray, config: GenomeConf
     a = config.attrs
     rows = _rows(t, rows)
     held = np.flatnonzero(t.c_on[rows, : t.K])
-    _set_cells(t, "c_w", rows, t.K, held, mutate_float(_cells(t, "c_w", rows, t.K, held), a["weight"], rng))
-    _set_cells(t, "c_en", rows, t.K, held, mutate_bool(_cells(t, "c_en", rows, t.K, held), a["enabled"], rng))
+    _update_cells(t, "c_w", rows, t.K, held, lambda v: mutate_float(v, a["weight"], rng))
+    _update_cells(t, "c_en", rows, t.K, held, lambda v: mutate_bool(v, a["enabled"], rng))
     held = np.flatnonzero(t.n_on[rows, : t.N])
     for attrs, mutate in ((FLOAT_NODE_ATTRS, mutate_float), (CHOICE_NODE_ATTRS, mutate_choice)):
         for name, field in attrs:
-            _set_cells(t, field, rows, t.N, held, mutate(_cells(t, field, rows, t.N, held), a[name], rng))
+            _update_cells(t, field, rows, t.N, held, lambda v, m=mutate, r=a[name]: m(v, r, rng))
 
 
 # ---- structural mutations, one row at a time ------------------------------------------------------------
