@@ -47,15 +47,18 @@ def test_fitness_is_mean_episode_reward_of_each_genome(engine):
         assert res.mean_se[0].sum().item() == pytest.approx(se, rel=1e-5)
 
 
+def assert_same_evaluation(a, b, genomes, tol: float = 1e-6, fitness_atol: float | None = None) -> None:
+    """Evaluators a and b give the same (fitness, summed SE) for `genomes`."""
+    (fa, sa), (fb, sb) = a.evaluate(genomes), b.evaluate(genomes)
+    torch.testing.assert_close(fa, fb, rtol=tol, atol=tol if fitness_atol is None else fitness_atol)
+    torch.testing.assert_close(sa, sb, rtol=tol, atol=tol)
+
+
 def test_fused_compiled_evaluation_matches_eager():
     scn, cfg = small(pop=8)
     eager = NeatTrainer(scn, cfg, [1], compile=False)
     fused = NeatTrainer(scn, cfg, [1], compile=True)
-    genomes = eager.populations[0].ask()
-    fe, se = eager.evaluator.evaluate(genomes)
-    ff, sf = fused.evaluator.evaluate(genomes)
-    torch.testing.assert_close(ff, fe, rtol=1e-5, atol=1e-4)
-    torch.testing.assert_close(sf, se, rtol=1e-5, atol=1e-5)
+    assert_same_evaluation(fused.evaluator, eager.evaluator, eager.populations[0].ask(), 1e-5, 1e-4)
 
 
 def test_episode_loop_and_chunked_fusion_agree():
@@ -65,11 +68,7 @@ def test_episode_loop_and_chunked_fusion_agree():
     chunked = NeatTrainer(scn, cfg, [1], compile=True)
     assert loop.evaluator.episode_loop and loop.evaluator.chunk == scn.num_steps
     chunked.evaluator.episode_loop, chunked.evaluator.chunk = False, 10
-    genomes = loop.populations[0].ask()
-    fl, sl = loop.evaluator.evaluate(genomes)
-    fc, sc = chunked.evaluator.evaluate(genomes)
-    torch.testing.assert_close(fl, fc, rtol=1e-6, atol=1e-6)
-    torch.testing.assert_close(sl, sc, rtol=1e-6, atol=1e-6)
+    assert_same_evaluation(loop.evaluator, chunked.evaluator, loop.populations[0].ask())
 
 
 def test_episode_loop_unroll_gives_the_same_numbers():
@@ -80,10 +79,7 @@ def test_episode_loop_unroll_gives_the_same_numbers():
     one = PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=1)
     seven = PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=7)  # 60 steps: 6 per iteration
     assert (one.unroll, seven.unroll) == (1, 6)
-    f1, s1 = one.evaluate(genomes)
-    f, s = seven.evaluate(genomes)
-    torch.testing.assert_close(f, f1, rtol=1e-6, atol=1e-6)
-    torch.testing.assert_close(s, s1, rtol=1e-6, atol=1e-6)
+    assert_same_evaluation(seven, one, genomes)
     with pytest.raises(ValueError, match="unroll: must be an integer >= 1"):
         PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=0)
 
