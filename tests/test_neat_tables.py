@@ -59,6 +59,53 @@ def test_distances_equal_genome_distance():
     np.testing.assert_allclose(d, ref, rtol=1e-12, atol=1e-12)
 
 
+def test_distances_from_a_few_rows_read_only_their_columns():
+    """Representatives against every genome: the columns they lack hold no shared gene, so restricting
+    the cells read to theirs gives ``Genome.distance`` still."""
+    cfg = make_config()
+    genomes = random_genomes(cfg, 30, seed=6)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    reps = np.array([4, 17])
+    assert 2 * t.c_on[reps, : t.K].any(0).sum() < t.K  # the restricted path is the one taken
+    d = distances(t, reps, np.arange(30), cfg.genome)
+    ref = np.array([[genomes[a].distance(b, cfg.genome) for b in genomes] for a in reps])
+    np.testing.assert_allclose(d, ref, rtol=1e-12, atol=1e-12)
+    assert distances(t, reps, np.arange(0), cfg.genome).shape == (2, 0)
+
+
+def test_take_with_columns_equals_take_then_compact():
+    cfg = make_config()
+    genomes = random_genomes(cfg, 12, seed=4)
+    t = GeneTable.from_genomes(genomes, cfg.genome)
+    rows = [5, 1, 1, 9, 0]
+    t.c_on[:, 3] = False  # a column nobody holds
+    expected = t.take(rows)
+    expected.compact(spare=7)
+    got = t.take(rows, *t.take(rows).live_columns(), spare=7)
+    assert (got.K, got.N) == (expected.K, expected.N) and got.conn_col == expected.conn_col
+    assert got.node_col == expected.node_col and got.c_w.shape == expected.c_w.shape
+    for r, src in enumerate(rows):
+        assert gene_dicts(got.genome(r, 0)) == gene_dicts(expected.genome(r, 0))
+        assert gene_dicts(got.genome(r, 0))[1].keys() <= gene_dicts(genomes[src])[1].keys()
+
+
+def test_variation_on_a_slice_equals_variation_on_row_indices():
+    """A slice of rows is bred in place through views, row indices through copies: the same draws give
+    the same genes."""
+    cfg = make_config()
+    t = GeneTable.from_genomes(random_genomes(cfg, 10, seed=9), cfg.genome)
+    parents, partners = [3, 3, 7, 0, 9, 2], [8, 1, 7, 5, 4, 6]
+    bred = []
+    for rows in (slice(0, 6), np.arange(6)):
+        kids = t.take(parents + [1, 2])  # two rows that are not bred
+        crossover(kids, rows, t.take(partners), np.random.default_rng(5))
+        mutate_attributes(kids, rows, cfg.genome, np.random.default_rng(6))
+        bred.append([gene_dicts(kids.genome(r, 0)) for r in range(8)])
+    assert bred[0] == bred[1]
+    assert bred[0][6:] == [gene_dicts(t.genome(r, 0)) for r in (1, 2)]
+    assert bred[0][0] != gene_dicts(t.genome(3, 0))
+
+
 def evolved_object_population(path, generations: int, pop_size: int, seed: int = 2) -> Population:
     cfg = Config.from_ini(path).with_overrides({"NEAT": {"pop_size": pop_size,
                                                          "no_fitness_termination": True}})

@@ -3,7 +3,7 @@
 Connection columns are keyed by (in, out) and node columns by node key, shared by every row; a
 cell holds that genome's gene for the key, or nothing (``c_on`` / ``n_on`` False). Columns are
 appended as structural mutations invent keys (with spare capacity, so an append rarely copies)
-and dropped by ``compact`` once no row holds them. Activations and aggregations are stored as
+and dropped once no row holds them (``take`` with ``live_columns``, or ``compact``). Activations and aggregations are stored as
 indices into the config's option lists.
 
 ``from_genomes`` and ``genome`` convert to and from the object engine's ``Genome``, which stays
@@ -89,38 +89,45 @@ class GeneTable:
             a = getattr(self, f)
             setattr(self, f, np.concatenate([a, np.zeros(extra, a.dtype)]))
 
+    def live_columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """(connection columns, node columns) that some row holds, in column order."""
+        return np.flatnonzero(self.c_on[:, : self.K].any(0)), np.flatnonzero(self.n_on[:, : self.N].any(0))
+
     def compact(self, spare: int = 64) -> None:
         """Drop the columns no row holds (keeping column order), leaving ``spare`` free columns."""
-        keep_c = np.flatnonzero(self.c_on[:, : self.K].any(0))
-        keep_n = np.flatnonzero(self.n_on[:, : self.N].any(0))
-        for fields, keep, size_name, keys in ((CONN_FIELDS, keep_c, "K", ("conn_in", "conn_out")),
-                                              (NODE_FIELDS, keep_n, "N", ("node_key",))):
-            n = len(keep)
-            for f in fields:
-                a = getattr(self, f)
-                b = np.zeros((a.shape[0], n + spare), a.dtype)
-                b[:, :n] = a[:, keep]
-                setattr(self, f, b)
-            for f in keys:
-                a = getattr(self, f)
-                b = np.zeros(n + spare, a.dtype)
-                b[:n] = a[keep]
-                setattr(self, f, b)
-            setattr(self, size_name, n)
-        pairs = zip(self.conn_in[: self.K].tolist(), self.conn_out[: self.K].tolist(), strict=True)
-        self.conn_col = {key: c for c, key in enumerate(pairs)}
-        self.node_col = {key: c for c, key in enumerate(self.node_key[: self.N].tolist())}
+        self.__dict__.update(self.take(np.arange(self.rows), *self.live_columns(), spare=spare).__dict__)
 
     # ---- rows ------------------------------------------------------------------------------------
-    def take(self, rows: np.ndarray | Sequence[int]) -> GeneTable:
-        """A new table of the given rows (in that order), with the same columns."""
+    def take(self, rows: np.ndarray | Sequence[int], conn_cols: np.ndarray | None = None,
+             node_cols: np.ndarray | None = None, spare: int = 64) -> GeneTable:
+        """A new table of the given rows (in that order): with the same columns, or with only
+        ``conn_cols`` and ``node_cols`` (in that order, each gather one pass over the new cells) and
+        ``spare`` free columns after them."""
         rows = np.asarray(rows, np.int64)
         t = GeneTable.__new__(GeneTable)
-        t.act_names, t.agg_names, t.K, t.N = self.act_names, self.agg_names, self.K, self.N
-        t.conn_in, t.conn_out, t.node_key = self.conn_in.copy(), self.conn_out.copy(), self.node_key.copy()
-        t.conn_col, t.node_col = dict(self.conn_col), dict(self.node_col)
-        for f in CONN_FIELDS + NODE_FIELDS:
-            setattr(t, f, getattr(self, f)[rows])
+        t.act_names, t.agg_names = self.act_names, self.agg_names
+        if conn_cols is None or node_cols is None:
+            t.K, t.N = self.K, self.N
+            for f in ("conn_in", "conn_out", "node_key"):
+                setattr(t, f, getattr(self, f).copy())
+            t.conn_col, t.node_col = dict(self.conn_col), dict(self.node_col)
+            for f in CONN_FIELDS + NODE_FIELDS:
+                setattr(t, f, getattr(self, f)[rows])
+            return t
+        t.K, t.N = len(conn_cols), len(node_cols)
+        for fields, cols, keys in ((CONN_FIELDS, conn_cols, ("conn_in", "conn_out")),
+                                   (NODE_FIELDS, node_cols, ("node_key",))):
+            flat = (rows[:, None] * getattr(self, fields[0]).shape[1] + cols).reshape(-1)
+            for f in fields:
+                a = getattr(self, f)
+                b = np.zeros((len(rows), len(cols) + spare), a.dtype)
+                b[:, : len(cols)] = a.reshape(-1).take(flat).reshape(len(rows), len(cols))
+                setattr(t, f, b)
+            for f in keys:
+                setattr(t, f, np.concatenate([getattr(self, f)[cols], np.zeros(spare, np.int64)]))
+        pairs = zip(t.conn_in[: t.K].tolist(), t.conn_out[: t.K].tolist(), strict=True)
+        t.conn_col = {key: c for c, key in enumerate(pairs)}
+        t.node_col = {key: c for c, key in enumerate(t.node_key[: t.N].tolist())}
         return t
 
     def sizes(self, rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:

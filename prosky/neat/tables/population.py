@@ -276,15 +276,15 @@ class TablePopulation(AskTellLoop):
         sids = sorted(self.species.species)
         E, C = len(elites), len(fitter)
         old_table = self.table
-        # rows in the object engine's order (per species: elites, then children), representatives last
-        t = old_table.take([elites[i].row if kind == 0 else fitter[i] for kind, i in order]
-                           + [self.reps[sid] for sid in sids])
-        children = np.array([r for r, (kind, _) in enumerate(order) if kind == 1], np.int64)
-        crossover(t, children, old_table.take(other), rng)  # children appear in fitter/other order
-        mutate_structure(t, children.tolist(), cfg.genome, self.innovation, rng)
-        mutate_attributes(t, children, cfg.genome, rng)
-        t.compact()
-        self.table = t
+        # children first (a slice of whole rows, bred in place), then the elites and representatives
+        t = old_table.take(fitter + [m.row for m in elites] + [self.reps[sid] for sid in sids])
+        crossover(t, slice(0, C), old_table.take(other), rng)  # children appear in fitter/other order
+        mutate_structure(t, range(C), cfg.genome, self.innovation, rng)
+        mutate_attributes(t, slice(0, C), cfg.genome, rng)
+        # rows in the object engine's order (per species: elites, then children), representatives last;
+        # the columns no row holds any more are dropped in the same pass
+        rows = [C + i if kind == 0 else i for kind, i in order] + list(range(C + E, C + E + len(sids)))
+        self.table = t.take(rows, *t.live_columns())
         child_keys = self._new_keys(C)
         self.keys = np.array([elites[i].key if kind == 0 else child_keys[i] for kind, i in order], np.int64)
         self.members = [Member(int(k), r) for r, k in enumerate(self.keys)]

@@ -90,26 +90,34 @@ def mutate_choice(values: np.ndarray, rule: StringAttr, rng: np.random.Generator
     return out
 
 
-def _rows(t: GeneTable, rows: slice | np.ndarray) -> np.ndarray:
-    """``rows`` as absolute row indices."""
-    return np.arange(t.rows)[rows] if isinstance(rows, slice) else np.asarray(rows, np.int64)
+def _rows(t: GeneTable, rows: slice | np.ndarray) -> slice | np.ndarray:
+    """``rows`` as a slice with step 1 (a view of whole rows) or as absolute row indices."""
+    if isinstance(rows, slice):
+        start, stop, step = rows.indices(t.rows)
+        return slice(start, stop) if step == 1 else np.arange(start, stop, step)
+    return np.asarray(rows, np.int64)
 
 
-def _cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray) -> np.ndarray:
-    """The values of ``field`` at ``cells``: flat indices into the block ``rows`` x the first ``width``
-    columns."""
-    return getattr(t, field)[rows, :width].reshape(-1)[cells]
-
-
-def _update_cells(t: GeneTable, field: str, rows: np.ndarray, width: int, cells: np.ndarray,
-                  change: Callable[[np.ndarray], np.ndarray]) -> None:
-    """Replace the values of ``field`` at ``cells`` (as in ``_cells``) by ``change(values)``, in place,
-    copying the block once."""
+def _flat(t: GeneTable, field: str, rows: slice | np.ndarray, width: int) -> np.ndarray:
+    """``field`` over a block of cells, flat in row-major order: for a slice, a view of its whole rows
+    (every column, spare ones included); for row indices, a copy of the first ``width`` columns."""
     arr = getattr(t, field)
-    block = arr[rows, :width]  # a copy: rows are indices
-    flat = block.reshape(-1)
+    return arr[rows].reshape(-1) if isinstance(rows, slice) else arr[rows, :width].reshape(-1)
+
+
+def _cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells: np.ndarray) -> np.ndarray:
+    """The values of ``field`` at ``cells``: flat indices into the block of ``_flat``."""
+    return _flat(t, field, rows, width)[cells]
+
+
+def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells: np.ndarray,
+                  change: Callable[[np.ndarray], np.ndarray]) -> None:
+    """Replace the values of ``field`` at ``cells`` (as in ``_cells``) by ``change(values)``: in place
+    for a slice of rows, else through one copy of the block."""
+    flat = _flat(t, field, rows, width)
     flat[cells] = change(flat[cells])
-    arr[rows, :width] = block
+    if not isinstance(rows, slice):
+        getattr(t, field)[rows, :width] = flat.reshape(len(rows), width)
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
@@ -124,10 +132,16 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     of one table); the same genome as both parents gives a copy. Only the genes both parents hold are
     read and drawn for.
     """
-    rows, every = _rows(t, rows), np.arange(other.rows)
-    K, N = t.K, t.N
-    same = t.c_innov[rows, :K] == other.c_innov[:, :K]
-    match = np.flatnonzero(t.c_on[rows, :K] & other.c_on[:, :K] & same)  # flat cells of rows x K
+    rows = _rows(t, rows)
+    same_width = (t.c_on.shape[1], t.n_on.shape[1]) == (other.c_on.shape[1], other.n_on.shape[1])
+    if isinstance(rows, slice) and same_width:  # whole rows on both sides: views, updated in place
+        every, K, N = slice(0, other.rows), t.c_on.shape[1], t.n_on.shape[1]
+    else:
+        rows = np.arange(t.rows)[rows]
+        every, K, N = np.arange(other.rows), t.K, t.N
+    on, t_on, o_on = (_flat(t, "c_innov", rows, K) == _flat(other, "c_innov", every, K),
+                      _flat(t, "c_on", rows, K), _flat(other, "c_on", every, K))
+    match = np.flatnonzero(t_on & o_on & on)  # flat cells of the rows x K block
     u = rng.random((3, len(match)))
     their_w, their_en = _cells(other, "c_w", every, K, match), _cells(other, "c_en", every, K, match)
     _update_cells(t, "c_w", rows, K, match, lambda w: np.where(u[0] <= 0.5, their_w, w))
@@ -137,7 +151,7 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
         return np.where(en & their_en, en, pick)
 
     _update_cells(t, "c_en", rows, K, match, cross_enabled)
-    nmatch = np.flatnonzero(t.n_on[rows, :N] & other.n_on[:, :N])
+    nmatch = np.flatnonzero(_flat(t, "n_on", rows, N) & _flat(other, "n_on", every, N))
     un = rng.random((5, len(nmatch)))
     for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
         theirs, take = _cells(other, f, every, N, nmatch), un[i] <= 0.5
@@ -151,10 +165,10 @@ def mutate_attributes(t: GeneTable, rows: slice | np.ndarray, config: GenomeConf
     gene are drawn for, so the cost follows the number of genes, not rows x columns)."""
     a = config.attrs
     rows = _rows(t, rows)
-    held = np.flatnonzero(t.c_on[rows, : t.K])
+    held = np.flatnonzero(_flat(t, "c_on", rows, t.K))
     _update_cells(t, "c_w", rows, t.K, held, lambda v: mutate_float(v, a["weight"], rng))
     _update_cells(t, "c_en", rows, t.K, held, lambda v: mutate_bool(v, a["enabled"], rng))
-    held = np.flatnonzero(t.n_on[rows, : t.N])
+    held = np.flatnonzero(_flat(t, "n_on", rows, t.N))
     for attrs, mutate in ((FLOAT_NODE_ATTRS, mutate_float), (CHOICE_NODE_ATTRS, mutate_choice)):
         for name, field in attrs:
             _update_cells(t, field, rows, t.N, held, lambda v, m=mutate, r=a[name]: m(v, r, rng))
