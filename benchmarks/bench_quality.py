@@ -4,7 +4,7 @@ ProSky row and the oracle's episode bound.
     python benchmarks/bench_quality.py [--rmin 0 0.5 1 1.5 2 2.5] [--seeds 10] [--first-seed 0]
                                        [--generations 1000] [--pop-size 50] [--marks 100 300]
                                        [--observation reference_code|paper] [--engine tables|objects]
-                                       [--out runs/bench_quality.json]
+                                       [--config INI] [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
 one batched evaluation (the published config, pop 50 unless --pop-size, reference_code at P_T = 20
@@ -14,6 +14,8 @@ each; the run goes on unchanged). Prints mean and standard deviation of the cham
 published ProSky value and the episode upper bound, and writes everything as JSON after every row.
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
 (physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables).
+`--config` trains with another neat-python INI instead of the published one (sized to the scenario's
+inputs and actions as the published one is); the JSON rows name it.
 """
 
 from __future__ import annotations
@@ -39,10 +41,10 @@ PUBLISHED = {0.0: 36.75, 0.5: 36.61, 1.0: 36.18, 1.5: 36.02, 2.0: 35.15, 2.5: 33
 
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
         pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
-        engine: str = "tables"):
+        engine: str = "tables", ini: str | None = None):
     """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end."""
     scn = presets.reference_code(rmin=r, observation=observation)
-    config = neat_config_for(scn, pop_size=pop_size)
+    config = neat_config_for(scn, ini, pop_size=pop_size)
     bound = episode_bound_gbps(scn)
     t0 = time.perf_counter()
     trainer = NeatTrainer(scn, config, list(range(first_seed, first_seed + seeds)), compile=compile,
@@ -52,7 +54,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         train_s = time.perf_counter() - t0
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
-        yield {"rmin": r, "observation": observation, "engine": engine, "pop_size": config.neat.pop_size,
+        yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
+               "pop_size": config.neat.pop_size,
                "seeds": seeds,
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
@@ -70,6 +73,7 @@ def main() -> None:
     ap.add_argument("--marks", type=int, nargs="*", default=[], help="also score the champions here")
     ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
     ap.add_argument("--engine", choices=tuple(ENGINES), default="tables")
+    ap.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
@@ -82,7 +86,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
-                       tuple(args.marks), args.first_seed, args.engine):
+                       tuple(args.marks), args.first_seed, args.engine, args.config):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             print(f"| {r} | {row['pop_size']} | {row['generations']} | {row['mean_gbps']:.3f} | "
