@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from prosky.neat import compile_genome
+from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
 from prosky.train.evaluator import PopulationEvaluator
@@ -82,6 +83,33 @@ def test_episode_loop_unroll_gives_the_same_numbers():
     assert_same_evaluation(seven, one, genomes)
     with pytest.raises(ValueError, match="unroll: must be an integer >= 1"):
         PopulationEvaluator(tr.env, cfg, 6, compile=True, unroll=0)
+
+
+def test_compiled_blocks_give_the_numbers_of_one_batch():
+    """Blocks of genomes, one episode each (the last block filled up), agree with the whole batch."""
+    scn, cfg = small(pop=7)
+    tr = NeatTrainer(scn, cfg, [1, 2], compile=False)
+    for _ in range(2):  # bred genomes, two populations' rows stacked
+        tr.step()
+    rows = RowsStack([pop.ask() for pop in tr.populations])
+    blocks = PopulationEvaluator(tr.env, cfg, 14, compile=True, block=4)
+    assert blocks.block == 4 and blocks.block_env.num_envs == 4
+    assert_same_evaluation(blocks, tr.evaluator, rows, 1e-5, 1e-4)
+    objects = [g for pop in tr.populations for g in pop.genomes()]
+    assert_same_evaluation(blocks, tr.evaluator, objects, 1e-5, 1e-4)
+    with pytest.raises(ValueError, match="block: must be an integer >= 1"):
+        PopulationEvaluator(tr.env, cfg, 14, compile=True, block=0)
+
+
+def test_blocks_need_the_same_layouts_for_every_genome():
+    scn, cfg = small(pop=4)
+    layouts = torch.tensor(scn.users, dtype=torch.float32).repeat(2, 1, 1)
+    layouts[1] = layouts[1].flip(0)
+    periodic = UavNomaEnv(scn, num_envs=8, users=layouts.repeat(4, 1, 1))  # 2 envs a genome
+    assert PopulationEvaluator(periodic, cfg, 4, 2, compile=True, block=3).block == 2  # 2 equal blocks
+    mixed = UavNomaEnv(scn, num_envs=4, users=layouts.repeat(2, 1, 1))  # genomes see different layouts
+    assert PopulationEvaluator(mixed, cfg, 4, compile=True, block=3).block == 4
+    assert PopulationEvaluator(periodic, cfg, 4, 2, compile=False, block=3).block == 4  # eager: one batch
 
 
 def test_seeds_batched_equal_independent_runs():

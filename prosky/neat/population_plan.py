@@ -122,6 +122,44 @@ class _ObjectGenomes:
         return ng.activation, ng.aggregation
 
 
+class _Subset:
+    """Genomes ``index`` of a source (``_ObjectGenomes``, ``GenomeRows``, ...), read as
+    ``plan_population`` reads them; ``edges`` is the whole source's ``enabled_edges()``."""
+
+    def __init__(self, source: Any, index: np.ndarray, edges: tuple[np.ndarray, ...]) -> None:
+        self.source, self.index, self.edges = source, index, edges
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The chosen genomes' slices of the source's edges, in ``index`` order."""
+        counts, src, dst, weight = self.edges
+        first = (np.cumsum(counts) - counts)[self.index]
+        c = counts[self.index]
+        at = np.repeat(first - (np.cumsum(c) - c), c) + np.arange(int(c.sum()))
+        return c, src[at], dst[at], weight[at]
+
+    def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
+        """The source's answer for genomes ``index[p]``."""
+        return self.source.node_genes(self.index[p], keys, act_id, agg_id)
+
+    def node_names(self, p: int, key: int) -> tuple[str, str]:
+        return self.source.node_names(int(self.index[p]), key)
+
+
+def genome_blocks(genomes: Sequence[Any], size: int) -> list[Any]:
+    """``genomes`` (a list, or a source with ``enabled_edges``) as consecutive blocks of exactly ``size``
+    genomes for ``plan_population``, the last filled up with copies of the final genome; the source's
+    connection genes are read once for all blocks."""
+    if size < 1 or not len(genomes):
+        raise ValueError(f"genome_blocks: need genomes and size >= 1, got {len(genomes)} and {size}")
+    source = genomes if hasattr(genomes, "enabled_edges") else _ObjectGenomes(genomes)
+    edges = source.enabled_edges()
+    P = len(genomes)
+    return [_Subset(source, np.minimum(np.arange(s, s + size), P - 1), edges) for s in range(0, P, size)]
+
+
 _DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table
 _CYCLE = "genome: the enabled connections feeding the outputs contain a cycle"
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from ..neat.compile_population import PopulationModule, population_forward
+from ..neat.population_plan import genome_blocks
 from ..sim import UavNomaEnv
 
 #: Depth capacity to start from: NEAT genomes reach 3-4 nodes deep within a few dozen generations, and
@@ -33,6 +34,13 @@ INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_a
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
 
+#: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
+#: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
+#: slots), so a rollout of thousands of genomes streams them from memory 300 times an episode, while a
+#: block's stay in cache: at pop 5000, 224 us a genome in blocks of 500 or 1000 against 391 in one batch
+#: (benchmarks/bench_eval_block.py).
+BLOCK = 1000
+
 
 class PopulationEvaluator:
     """Evaluates N genomes x E envs each in `env` (which holds N * E envs, genome-major).
@@ -43,12 +51,21 @@ class PopulationEvaluator:
     whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
     unrolled chunks); on other devices `chunk` unrolled steps per `torch.compile`d call (no host-side
     loop condition). Every capacity growth compiles again.
+
+    Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
+    most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
+    generator; the last block is filled up with copies of its last genome, whose results are dropped.
+    Blocks need every genome to see the same layouts (the env's users repeat with period E);
+    otherwise one block holds all.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
-                 compile: bool = False, chunk: int = 10, unroll: int = UNROLL) -> None:
+                 compile: bool = False, chunk: int = 10, unroll: int = UNROLL,
+                 block: int | None = None) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
+        if block is not None and (not isinstance(block, int) or isinstance(block, bool) or block < 1):
+            raise ValueError(f"block: must be an integer >= 1 or None, got {block!r}")
         T = env.scenario.num_steps
         self.episode_loop = env.device.type == "cpu"
         if self.episode_loop:
@@ -63,6 +80,23 @@ class PopulationEvaluator:
         self.net: PopulationModule | None = None
         self._fused = None
         self._fused_spec = None
+        self.max_block = (BLOCK if self.episode_loop else n_genomes) if block is None else block
+        self._plan_blocks()
+
+    def _plan_blocks(self) -> None:
+        """`block` and `block_env` for the env's current layouts."""
+        env, n, e = self.env, self.n, self.e
+        users = env.users.view(n, e, *env.users.shape[1:])
+        same = bool((users == users[:1]).all())  # genome g's E envs see genome 0's layouts, every g
+        blocks = -(-n // self.max_block) if self.compile and same else 1
+        self.block = -(-n // blocks)  # equal blocks: the last one is filled up with fewer copies
+        self._users = env.users
+        self.block_env = env
+        if self.block < n:
+            self.block_env = UavNomaEnv(env.scenario, num_envs=self.block * e, device=env.device,
+                                        dtype=env.dtype, users=env.users[: self.block * e],
+                                        validate_actions=env.validate_actions)
+            self.block_env.generator = env.generator  # one random stream, checkpointed with the env
 
     def _load(self, genomes: list) -> PopulationModule:
         if self.net is None:
@@ -77,7 +111,16 @@ class PopulationEvaluator:
         """(fitness [N], mean summed SE per step [N]) of `genomes`: one episode each, averaged over E."""
         if len(genomes) != self.n:
             raise ValueError(f"genomes: expected {self.n}, got {len(genomes)}")
-        env, n, e, T = self.env, self.n, self.e, self.env.scenario.num_steps
+        if self.env.users is not self._users:  # set_users since: the blocks follow the new layouts
+            self._plan_blocks()
+        if self.block == self.n:
+            return self._evaluate_block(genomes)
+        parts = [self._evaluate_block(g) for g in genome_blocks(genomes, self.block)]
+        return tuple(torch.cat([p[i] for p in parts])[: self.n] for i in range(2))  # type: ignore[return-value]
+
+    def _evaluate_block(self, genomes) -> tuple[torch.Tensor, torch.Tensor]:
+        """One episode of `block` genomes in `block_env`."""
+        env, e, T = self.block_env, self.e, self.env.scenario.num_steps
         net = self._load(genomes)
         obs, _ = env.reset()
         total_r = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
@@ -95,15 +138,16 @@ class PopulationEvaluator:
                 obs, r, _, _, info = env.step(scores.argmax(-1).view(-1))
                 total_r += r
                 total_se += info["se"].sum(-1)
-        return (total_r / T).view(n, e).mean(1), (total_se / T).view(n, e).mean(1)
+        return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
 
     def _fused_rollout(self, step, net: PopulationModule):
         """The compiled `chunk`-step function for the net's current spec (rebuilt only when it changes)."""
         spec = net.spec
-        key = (spec, id(self.env.users), id(self.env.clusters))  # new layouts mean new physics constants
+        env = self.block_env
+        key = (spec, id(env.users), id(env.clusters))  # new layouts mean new physics constants
         if self._fused is not None and self._fused_spec == key:
             return self._fused
-        n, e, chunk, unroll = self.n, self.e, self.chunk, self.unroll
+        n, e, chunk, unroll = self.block, self.e, self.chunk, self.unroll
 
         def one_step(state, alpha, obs, total_r, total_se, params):
             scores = population_forward(obs, params, spec)  # [N, E, n_out]

@@ -3,8 +3,8 @@
 Connection columns are keyed by (in, out) and node columns by node key, shared by every row; a
 cell holds that genome's gene for the key, or nothing (``c_on`` / ``n_on`` False). Columns are
 appended as structural mutations invent keys (with spare capacity, so an append rarely copies)
-and dropped once no row holds them (``take`` with ``live_columns``, or ``compact``). Activations and aggregations are stored as
-indices into the config's option lists.
+and dropped once no row holds them (``take`` with ``live_columns``, or ``compact``). Activations
+and aggregations are stored as indices into the config's option lists.
 
 ``from_genomes`` and ``genome`` convert to and from the object engine's ``Genome``, which stays
 the reference: the table engine is tested against it.
