@@ -338,9 +338,10 @@ def markdown(res: dict) -> str:
         how = "measured" if x["ours_1000_measured"] else "projected"
         o = res["ours"][name]
         if o["compile"]:
+            costs = ", ".join(f"{t:.1f}" for t in o["recompile_generation_s"])
             lines.append(f"- ours {name}: {o['recompiles']} recompile(s) during the {o['generations']} timed "
-                         f"generations ({o['fused_rebuilds']} fused-rollout rebuilds), costing "
-                         + ", ".join(f"{t:.1f}" for t in o["recompile_generation_s"]) + " s"
+                         f"generations ({o['fused_rebuilds']} fused-rollout rebuilds)"
+                         + (f", costing {costs} s" if costs else "")
                          + (f"; the whole run compiled {res['full'][o['engine']]['graphs_compiled']} graphs"
                             if o["engine"] in res["full"] else ""))
         if "eval_ratio" in x:
