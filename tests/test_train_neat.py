@@ -63,13 +63,14 @@ def test_fused_compiled_evaluation_matches_eager():
 
 
 def test_episode_loop_and_chunked_fusion_agree():
-    """CPU runs the episode as one torch.while_loop; other devices use unrolled chunks: same numbers."""
+    """CPU runs the episode as one torch.while_loop by default; unrolled chunks (other devices' default,
+    or episode_loop=False) give the same numbers."""
     scn, cfg = small(pop=6)
     loop = NeatTrainer(scn, cfg, [1], compile=True)
-    chunked = NeatTrainer(scn, cfg, [1], compile=True)
     assert loop.evaluator.episode_loop and loop.evaluator.chunk == scn.num_steps
-    chunked.evaluator.episode_loop, chunked.evaluator.chunk = False, 10
-    assert_same_evaluation(loop.evaluator, chunked.evaluator, loop.populations[0].ask())
+    chunked = PopulationEvaluator(loop.env, cfg, 6, compile=True, episode_loop=False, chunk=10)
+    assert not chunked.episode_loop and chunked.chunk == 10
+    assert_same_evaluation(loop.evaluator, chunked, loop.populations[0].ask())
 
 
 def test_episode_loop_unroll_gives_the_same_numbers():

@@ -49,8 +49,11 @@ class PopulationEvaluator:
     (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
     physics run compiled: on CPU the whole episode is one `torch.while_loop` (one call per generation)
     whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
-    unrolled chunks); on other devices `chunk` unrolled steps per `torch.compile`d call (no host-side
-    loop condition). Every capacity growth compiles again.
+    unrolled chunks); on other devices, or with `episode_loop=False`, `chunk` unrolled steps per
+    `torch.compile`d call (no host-side loop condition). Every capacity growth compiles again. On
+    this 2-core CPU the loop's first generation took 16 s with an empty inductor cache and 10 s with a
+    warm one, against 27 s and 6 s for 10-step chunks (only graphs without a `while_loop` enter the FX
+    graph cache), at about the same episode time (benchmarks/bench_first_generation.py).
 
     Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
     most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
@@ -61,13 +64,14 @@ class PopulationEvaluator:
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
                  compile: bool = False, chunk: int = 10, unroll: int = UNROLL,
-                 block: int | None = None) -> None:
+                 block: int | None = None, episode_loop: bool | None = None) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         if block is not None and (not isinstance(block, int) or isinstance(block, bool) or block < 1):
             raise ValueError(f"block: must be an integer >= 1 or None, got {block!r}")
         T = env.scenario.num_steps
-        self.episode_loop = env.device.type == "cpu"
+        cpu = env.device.type == "cpu"
+        self.episode_loop = cpu if episode_loop is None else bool(episode_loop)
         if self.episode_loop:
             chunk = T
         self.chunk = next(c for c in range(min(chunk, T), 0, -1) if T % c == 0)  # divides num_steps
@@ -80,7 +84,7 @@ class PopulationEvaluator:
         self.net: PopulationModule | None = None
         self._fused = None
         self._fused_spec = None
-        self.max_block = (BLOCK if self.episode_loop else n_genomes) if block is None else block
+        self.max_block = (BLOCK if cpu else n_genomes) if block is None else block
         self._plan_blocks()
 
     def _plan_blocks(self) -> None:
