@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -49,8 +50,10 @@ for g in range(gens + 2):
         times.append(1e3 * (time.perf_counter() - t0))
 h = hashlib.sha256()
 for g in tp.genomes():
-    h.update(repr((g.key, sorted((k, n.bias, n.activation) for k, n in g.nodes.items()),
-                   sorted((k, c.weight, c.enabled) for k, c in g.connections.items()))).encode())
+    nodes = sorted((k, n.bias, n.response, n.activation, n.aggregation, n.time_constant)
+                   for k, n in g.nodes.items())
+    conns = sorted((k, c.weight, c.enabled, c.innovation) for k, c in g.connections.items())
+    h.update(repr((g.key, nodes, conns)).encode())
 for sid, s in sorted(tp.species.species.items()):
     h.update(repr((sid, sorted(s.members))).encode())
 print(json.dumps({"ms": times, "K": int(tp.table.K), "species": len(tp.species.species),
@@ -90,6 +93,15 @@ def main(argv: list[str] | None = None) -> None:
     trees = {"this tree": ROOT}
     if args.baseline_ref:
         trees[args.baseline_ref] = export(args.baseline_ref)
+    try:
+        compare(trees, args)
+    finally:
+        if args.baseline_ref:
+            shutil.rmtree(trees[args.baseline_ref], ignore_errors=True)
+
+
+def compare(trees: dict[str, Path], args: argparse.Namespace) -> None:
+    """The table: every size, both trees, alternating rounds."""
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
     print(f"load average at start {os.getloadavg()[0]:.2f}; this tree's HEAD {head.stdout.strip()}; "
           f"{args.generations} timed generations x {args.rounds} rounds per tree")

@@ -87,6 +87,8 @@ def test_take_with_columns_equals_take_then_compact():
     for r, src in enumerate(rows):
         assert gene_dicts(got.genome(r, 0)) == gene_dicts(expected.genome(r, 0))
         assert gene_dicts(got.genome(r, 0))[1].keys() <= gene_dicts(genomes[src])[1].keys()
+    with pytest.raises(ValueError, match="both conn_cols and node_cols"):
+        t.take(rows, conn_cols=np.arange(2))
 
 
 def test_variation_on_a_slice_equals_variation_on_row_indices():
@@ -104,6 +106,11 @@ def test_variation_on_a_slice_equals_variation_on_row_indices():
     assert bred[0] == bred[1]
     assert bred[0][6:] == [gene_dicts(t.genome(r, 0)) for r in (1, 2)]
     assert bred[0][0] != gene_dicts(t.genome(3, 0))
+    kids = t.take(parents + [1, 2])
+    kids.c_w = np.asfortranarray(kids.c_w)  # whole rows are no view here: the changes are written back
+    crossover(kids, slice(0, 6), t.take(partners), np.random.default_rng(5))
+    mutate_attributes(kids, slice(0, 6), cfg.genome, np.random.default_rng(6))
+    assert [gene_dicts(kids.genome(r, 0)) for r in range(8)] == bred[0]
 
 
 def evolved_object_population(path, generations: int, pop_size: int, seed: int = 2) -> Population:

@@ -102,6 +102,25 @@ def test_compiled_blocks_give_the_numbers_of_one_batch():
         PopulationEvaluator(tr.env, cfg, 14, compile=True, block=0)
 
 
+def test_blocks_with_several_envs_a_genome_follow_new_layouts():
+    """E = 2 layouts per genome in blocks; after set_users the blocks serve the new layouts."""
+    scn, cfg = small(pop=5)
+    layouts = torch.tensor(scn.users, dtype=torch.float32).repeat(2, 1, 1)
+    layouts[1] = layouts[1].flip(0)
+    tr = NeatTrainer(scn, cfg, [3], envs_per_genome=2, layouts=layouts, compile=False)
+    tr.step()
+    genomes = tr.populations[0].ask()
+    blocks = PopulationEvaluator(tr.env, cfg, 5, 2, compile=True, block=2)
+    assert (blocks.block, blocks.block_env.num_envs) == (2, 4)
+    assert_same_evaluation(blocks, tr.evaluator, genomes, 1e-5, 1e-4)
+    before = tr.evaluator.evaluate(genomes)[0]
+    moved = (layouts + 5.0).clamp(scn.area_min, scn.area_max)  # other positions, other fitness
+    tr.env.set_users(moved.repeat(5, 1, 1))
+    assert not torch.allclose(tr.evaluator.evaluate(genomes)[0], before)
+    assert_same_evaluation(blocks, tr.evaluator, genomes, 1e-5, 1e-4)
+    assert torch.equal(blocks.block_env.users, tr.env.users[:4])
+
+
 def test_blocks_need_the_same_layouts_for_every_genome():
     scn, cfg = small(pop=4)
     layouts = torch.tensor(scn.users, dtype=torch.float32).repeat(2, 1, 1)

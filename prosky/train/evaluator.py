@@ -120,7 +120,8 @@ class PopulationEvaluator:
         if self.block == self.n:
             return self._evaluate_block(genomes)
         parts = [self._evaluate_block(g) for g in genome_blocks(genomes, self.block)]
-        return tuple(torch.cat([p[i] for p in parts])[: self.n] for i in range(2))  # type: ignore[return-value]
+        fitness, se = (torch.cat([p[i] for p in parts])[: self.n] for i in range(2))
+        return fitness, se
 
     def _evaluate_block(self, genomes) -> tuple[torch.Tensor, torch.Tensor]:
         """One episode of `block` genomes in `block_env`."""

@@ -103,6 +103,8 @@ class GeneTable:
         """A new table of the given rows (in that order): with the same columns, or with only
         ``conn_cols`` and ``node_cols`` (in that order, each gather one pass over the new cells) and
         ``spare`` free columns after them."""
+        if (conn_cols is None) != (node_cols is None):
+            raise ValueError("take: pass both conn_cols and node_cols, or neither")
         rows = np.asarray(rows, np.int64)
         t = GeneTable.__new__(GeneTable)
         t.act_names, t.agg_names = self.act_names, self.agg_names

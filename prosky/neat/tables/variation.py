@@ -113,11 +113,14 @@ def _cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells
 def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells: np.ndarray,
                   change: Callable[[np.ndarray], np.ndarray]) -> None:
     """Replace the values of ``field`` at ``cells`` (as in ``_cells``) by ``change(values)``: in place
-    for a slice of rows, else through one copy of the block."""
+    for a slice of rows (of a C-contiguous array), else through one copy of the block."""
+    arr = getattr(t, field)
     flat = _flat(t, field, rows, width)
     flat[cells] = change(flat[cells])
     if not isinstance(rows, slice):
-        getattr(t, field)[rows, :width] = flat.reshape(len(rows), width)
+        arr[rows, :width] = flat.reshape(len(rows), width)
+    elif not np.may_share_memory(flat, arr):  # the whole-row block was not a view: write it back
+        arr[rows] = flat.reshape(arr[rows].shape)
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
