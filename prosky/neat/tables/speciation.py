@@ -9,7 +9,7 @@ import numpy as np
 
 from prosky.neat.config import Config
 from prosky.neat.species import SpeciesSet
-from prosky.neat.tables.distance import distances
+from prosky.neat.tables.distance import distances, gene_counts
 from prosky.neat.tables.gene_table import GeneTable
 
 
@@ -26,6 +26,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
     distances computed).
     """
     gc = config.genome
+    sizes = gene_counts(t)
     threshold = config.species_set.compatibility_threshold
     P = len(keys)
     order = np.argsort(keys, kind="stable")  # rows in ascending genome key
@@ -34,7 +35,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
     seen: list[np.ndarray] = []
     old = sorted(species_set.species)
     if old:
-        d_old = distances(t, [reps[sid] for sid in old], order, gc)  # columns in key order
+        d_old = distances(t, [reps[sid] for sid in old], order, gc, sizes)  # columns in key order
         seen.append(d_old.ravel())
         for j, sid in enumerate(old):
             if not free.any():
@@ -45,7 +46,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
     rest = order[free[order]]  # unassigned rows, ascending key
     sids = list(new_reps)
     groups: dict[int, list[int]] = {sid: [row] for sid, row in new_reps.items()}
-    d = distances(t, list(new_reps.values()), rest, gc) if sids else np.zeros((0, len(rest)))
+    d = distances(t, list(new_reps.values()), rest, gc, sizes) if sids else np.zeros((0, len(rest)))
     pos = 0
     while pos < len(rest):
         near = np.where(d < threshold, d, np.inf)  # first closest species under the threshold
@@ -61,7 +62,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
         new_reps[sid] = int(rest[end])
         groups[sid] = [int(rest[end])]
         sids.append(sid)
-        d = np.vstack([d, distances(t, [rest[end]], rest, gc)])
+        d = np.vstack([d, distances(t, [rest[end]], rest, gc, sizes)])
         pos = end + 1
     seen.append(d.ravel())
     key = keys.tolist()
