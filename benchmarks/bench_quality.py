@@ -12,6 +12,8 @@ dBm); each population's champion (best genome ever seen) then runs one greedy ep
 alone, in a fresh env: at the end and, with --marks, also after those earlier generations (a row
 each; the run goes on unchanged). Prints mean and standard deviation of the champions' sum rate, the
 published ProSky value and the episode upper bound, and writes everything as JSON after every row.
+A population whose every species stagnates (the published max_stagnation is 1000, so only past
+generation 1000) ends its r: the row is scored where it stopped and marked "(stopped)".
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
 (physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables).
 `--config` trains with another neat-python INI instead of the published one (sized to the scenario's
@@ -30,6 +32,7 @@ from pathlib import Path
 import torch
 
 from prosky.baselines.oracle import episode_bound_gbps
+from prosky.neat import CompleteExtinctionException
 from prosky.sim import presets
 from prosky.sim.observation import OBSERVATIONS
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
@@ -50,7 +53,11 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
     trainer = NeatTrainer(scn, config, list(range(first_seed, first_seed + seeds)), compile=compile,
                           engine=engine)
     for gen in sorted({m for m in marks if 0 < m < generations} | {generations}):
-        trainer.run(gen)
+        stopped = None
+        try:
+            trainer.run(gen)
+        except CompleteExtinctionException as e:  # the published max_stagnation ends long plateaus
+            stopped = str(e)
         train_s = time.perf_counter() - t0
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
@@ -60,7 +67,10 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
                "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
-               "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s}
+               "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s,
+               "stopped_early": stopped, "generation_reached": trainer.generation}
+        if stopped:
+            return
 
 
 def main() -> None:
@@ -89,7 +99,8 @@ def main() -> None:
                        tuple(args.marks), args.first_seed, args.engine, args.config):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
-            print(f"| {r} | {row['pop_size']} | {row['generations']} | {row['mean_gbps']:.3f} | "
+            gens = f"{row['generation_reached']} (stopped)" if row["stopped_early"] else row["generations"]
+            print(f"| {r} | {row['pop_size']} | {gens} | {row['mean_gbps']:.3f} | "
                   f"{row['std_gbps']:.3f} | {row['min_gbps']:.3f} | {row['max_gbps']:.3f} | {pub} | "
                   f"{row['episode_bound_gbps']:.3f} | {row['mean_fraction_of_bound']:.4f} | "
                   f"{row['train_s']:.0f} |", flush=True)

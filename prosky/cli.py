@@ -248,11 +248,16 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(args.threads)
+    from .train.run_neat import RunStopped
+
     handlers = {"evaluate": cmd_evaluate, "train": cmd_train, "bench": cmd_bench}
+    stopped = None
     try:
         out = handlers[args.command](args)
     except CliError as e:
         parser.exit(2, f"prosky: error: {e}\n")
+    except RunStopped as e:  # the summary of what was done still goes out, then a non-zero exit
+        out, stopped = e.out, str(e)
     if args.json:
         try:
             text = json.dumps(out, default=_json_default, allow_nan=False)
@@ -261,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
         print(text)
     else:
         _print_human(out)
+    if stopped:
+        parser.exit(1, f"prosky: error: {stopped}\n")
     return 0
 
 

@@ -150,3 +150,23 @@ def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):
     ev = last_json(prosky("evaluate", "model", out["champion"], *opts, "--json"))
     assert ev["sum_rate_gbps"] == pytest.approx(out["sum_rate_gbps"], rel=1e-5)
     assert len(ev["rates"]) == 5
+
+
+def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):
+    """neat-python's semantics: with reset_on_extinction False, a population whose every species went
+    max_stagnation generations without improving ends the run. The CLI keeps the champion so far,
+    prints the summary, names the config fields on stderr and exits 1."""
+    ini = (REPO / "prosky" / "data" / "prosky-published.ini").read_text()
+    ini = ini.replace("max_stagnation  = 1000", "max_stagnation  = 1")
+    assert "max_stagnation  = 1\n" in ini
+    config = tmp_path / "stagnant.ini"
+    config.write_text(ini)
+    logdir = tmp_path / "run"
+    p = prosky("train", "neat", "--generations", "60", "--pop-size", "6", "--seed", "2", "--config",
+               str(config), "--compile", "off", "--no-progress", "--json", "--logdir", str(logdir),
+               check=False)
+    assert p.returncode == 1, p.stderr
+    assert "max_stagnation" in p.stderr and "reset_on_extinction" in p.stderr and "seed 2" in p.stderr
+    out = last_json(p)
+    assert out["generations"] < 60 and out["stopped_early"]
+    assert Path(out["champion"]).is_file() and (logdir / "champion.png").is_file()

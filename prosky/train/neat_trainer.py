@@ -10,7 +10,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_atomic
-from ..neat import Config, Population
+from ..neat import CompleteExtinctionException, Config, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
 from ..sim.metrics import energy_efficiency, sum_rate_gbps
@@ -94,7 +94,10 @@ class NeatTrainer:
             f = fitness_l[k * P : (k + 1) * P]
             r = rates[k * P : (k + 1) * P]
             best_rate.append(r[max(range(P), key=f.__getitem__)])
-            pop.tell(f)
+            try:
+                pop.tell(f)
+            except CompleteExtinctionException as e:  # the trainer is half-stepped now: do not save it
+                raise CompleteExtinctionException(f"seed {self.seeds[k]}: {e}") from e
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps
         self.env_steps += steps

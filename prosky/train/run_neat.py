@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..baselines.oracle import episode_bound_gbps
+from ..neat import CompleteExtinctionException
 from ..neat.compile import compile_genome
 from ..sim import UavNomaEnv, presets, rollout
 from ..sim.observation import describe
@@ -67,7 +68,16 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     for r in reporters:
         r.on_start(hparams, args.generations - trainer.generation)
     checkpoint = logdir / "checkpoint.pkl"
-    trainer.run(args.generations, args.checkpoint_every, checkpoint)
+    stopped = None
+    try:
+        trainer.run(args.generations, args.checkpoint_every, checkpoint)
+    except CompleteExtinctionException as e:
+        stagnation, neat = config.stagnation.max_stagnation, config.neat
+        stopped = (f"{e}: every species went more than max_stagnation = {stagnation} generations without "
+                   f"improving and reset_on_extinction = {neat.reset_on_extinction}, so the run stopped "
+                   f"in generation {trainer.generation} of {args.generations}. The champion so far is in "
+                   f"{logdir}; a --config INI with a larger max_stagnation ([DefaultStagnation]) or "
+                   f"reset_on_extinction = True ([NEAT]) trains longer")
 
     per_seed = []
     for seed, genome in zip(seeds, trainer.champions(), strict=True):
@@ -92,7 +102,20 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "checkpoint": str(checkpoint), "wall_s": time.perf_counter() - t0,
         "evaluated_on": "the scenario's own layout" + (
             "; fitness is the mean over the training layouts" if args.random_layouts else ""),
+        "stopped_early": stopped,
     }
+    if not checkpoint.exists():
+        out["checkpoint"] = None  # a run that stopped before its first checkpoint has none
     for r in reporters:
         r.on_end(out)
+    if stopped:
+        raise RunStopped(stopped, out)
     return out
+
+
+class RunStopped(Exception):
+    """Training ended before the requested generations; ``out`` is the summary of what was done."""
+
+    def __init__(self, message: str, out: dict) -> None:
+        super().__init__(message)
+        self.out = out
