@@ -10,11 +10,6 @@ from prosky.neat.tables.gene_table import GeneTable
 _CHUNK_CELLS = 1 << 22  # pairs x columns per block, bounding the temporaries' memory
 
 
-def gene_counts(t: GeneTable) -> tuple[np.ndarray, np.ndarray]:
-    """(node genes, connection genes, disabled ones included) of every row of ``t``."""
-    return np.count_nonzero(t.n_on[:, : t.N], axis=1), np.count_nonzero(t.c_on[:, : t.K], axis=1)
-
-
 def _columns(held: np.ndarray) -> slice | np.ndarray:
     """The columns to read: those ``held`` marks, or all of them (a cheaper slice) when most are."""
     return np.flatnonzero(held) if 2 * np.count_nonzero(held) < len(held) else slice(0, len(held))
@@ -41,7 +36,7 @@ def distances(t: GeneTable, rows_a: np.ndarray, rows_b: np.ndarray, config: Geno
     key, as ``Genome.distance``. Only the columns some genome of ``rows_a`` holds are read for
     ``rows_b`` (a shared gene lies in one of them), so pass the few genomes (species
     representatives) as ``rows_a``: the cost follows their genes, not the table's width. ``sizes``:
-    ``gene_counts(t)``, when the caller computes distances on the same table many times.
+    ``t.gene_counts()``, when the caller computes distances on the same table many times.
     """
     rows_a, rows_b = np.asarray(rows_a, np.int64), np.asarray(rows_b, np.int64)
     c_dis, c_w = config.compatibility_disjoint_coefficient, config.compatibility_weight_coefficient
@@ -50,7 +45,7 @@ def distances(t: GeneTable, rows_a: np.ndarray, rows_b: np.ndarray, config: Geno
         return out
     cc = _columns(t.c_on[rows_a, : t.K].any(0))
     nc = _columns(t.n_on[rows_a, : t.N].any(0))
-    n_nodes, n_conns = gene_counts(t) if sizes is None else sizes  # every gene counts towards a size
+    n_nodes, n_conns = t.gene_counts() if sizes is None else sizes  # every gene counts towards a size
 
     def cells(rows: np.ndarray, fields: tuple[str, ...], cols: slice | np.ndarray) -> list[np.ndarray]:
         block = (rows, cols) if isinstance(cols, slice) else np.ix_(rows, cols)

@@ -89,6 +89,11 @@ class GeneTable:
             a = getattr(self, f)
             setattr(self, f, np.concatenate([a, np.zeros(extra, a.dtype)]))
 
+    def gene_counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(node genes, connection genes, disabled ones included) of every row."""
+        nodes = np.count_nonzero(self.n_on[:, : self.N], axis=1)
+        return nodes, np.count_nonzero(self.c_on[:, : self.K], axis=1)
+
     def live_columns(self) -> tuple[np.ndarray, np.ndarray]:
         """(connection columns, node columns) that some row holds, in column order."""
         return np.flatnonzero(self.c_on[:, : self.K].any(0)), np.flatnonzero(self.n_on[:, : self.N].any(0))
@@ -108,7 +113,7 @@ class GeneTable:
         rows = np.asarray(rows, np.int64)
         t = GeneTable.__new__(GeneTable)
         t.act_names, t.agg_names = self.act_names, self.agg_names
-        if conn_cols is None or node_cols is None:
+        if conn_cols is None:
             t.K, t.N = self.K, self.N
             for f in ("conn_in", "conn_out", "node_key"):
                 setattr(t, f, getattr(self, f).copy())

@@ -9,7 +9,7 @@ import numpy as np
 
 from prosky.neat.config import Config
 from prosky.neat.species import SpeciesSet
-from prosky.neat.tables.distance import distances, gene_counts
+from prosky.neat.tables.distance import distances
 from prosky.neat.tables.gene_table import GeneTable
 
 
@@ -26,7 +26,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
     distances computed).
     """
     gc = config.genome
-    sizes = gene_counts(t)
+    sizes = t.gene_counts()
     threshold = config.species_set.compatibility_threshold
     P = len(keys)
     order = np.argsort(keys, kind="stable")  # rows in ascending genome key

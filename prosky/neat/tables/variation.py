@@ -142,9 +142,9 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     else:
         rows = np.arange(t.rows)[rows]
         every, K, N = np.arange(other.rows), t.K, t.N
-    on, t_on, o_on = (_flat(t, "c_innov", rows, K) == _flat(other, "c_innov", every, K),
-                      _flat(t, "c_on", rows, K), _flat(other, "c_on", every, K))
-    match = np.flatnonzero(t_on & o_on & on)  # flat cells of the rows x K block
+    same_innovation = _flat(t, "c_innov", rows, K) == _flat(other, "c_innov", every, K)
+    both = _flat(t, "c_on", rows, K) & _flat(other, "c_on", every, K)
+    match = np.flatnonzero(both & same_innovation)  # flat cells of the rows x K block
     u = rng.random((3, len(match)))
     their_w, their_en = _cells(other, "c_w", every, K, match), _cells(other, "c_en", every, K, match)
     _update_cells(t, "c_w", rows, K, match, lambda w: np.where(u[0] <= 0.5, their_w, w))
