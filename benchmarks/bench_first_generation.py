@@ -1,12 +1,13 @@
 """The first compiled generation in a fresh process: torch.compile of the fused episode, cold and warm.
 
-    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 chunk:10] [--pop 50]
+    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 loop:3:py chunk:10] [--pop 50]
 
 Each run is a new Python process that builds a `PopulationEvaluator(compile=True)` for the published
 experiment (presets.reference_code(), pop --pop, the published config's first generation) and times
 its first `evaluate` (dynamo, inductor and the C++ compiler), then the best of 10 more (the episode).
 A mode is `loop:U` (the episode as one `torch.while_loop` of U steps per iteration) or `chunk:C` (C
-unrolled steps per compiled call, num_steps / C calls). "cold" runs get an empty
+unrolled steps per compiled call, num_steps / C calls); a third part `:py` compiles it with inductor's
+generated Python wrapper instead of prosky's C++ one on CPU (`CPU_OPTIONS`). "cold" runs get an empty
 TORCHINDUCTOR_CACHE_DIR, as on a machine that never ran ProSky; "warm" runs share one cache directory
 per mode that a first, untimed process filled. Every round runs each mode cold, then warm. Prints
 process start-up (imports included), the first evaluation of each run, the episode, inductor's own
@@ -31,14 +32,16 @@ import torch
 torch.set_num_threads(1)
 from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
-from prosky.train.evaluator import PopulationEvaluator
+from prosky.train.evaluator import INDUCTOR_OPTIONS, PopulationEvaluator
 from prosky.train.neat_trainer import neat_config_for
-pop, (kind, n) = int(sys.argv[1]), sys.argv[2].split(":")
+pop, (kind, n, *wrapper) = int(sys.argv[1]), sys.argv[2].split(":")
 scn = presets.reference_code()
 cfg = neat_config_for(scn, pop_size=pop)
 genomes = TablePopulation(cfg, seed=0).ask()
 how = {"unroll": int(n)} if kind == "loop" else {"episode_loop": False, "chunk": int(n)}
 ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=pop), cfg, pop, compile=True, **how)
+if wrapper == ["py"]:
+    ev.options = dict(INDUCTOR_OPTIONS)
 t0 = time.perf_counter()
 fitness, _ = ev.evaluate(genomes)
 t1 = time.perf_counter()
@@ -76,9 +79,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pop", type=int, default=50)
     args = ap.parse_args(argv)
     for m in args.modes:
-        kind, _, n = m.partition(":")
-        if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1:
-            ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, got {m!r}")
+        kind, n, *wrapper = m.split(":") + [""]
+        bad_wrapper = wrapper not in ([""], ["py", ""])
+        if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad_wrapper:
+            ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally :py, "
+                     f"got {m!r}")
     if args.runs < 1 or args.pop < 1:
         ap.error("--runs and --pop must be >= 1")
     print(f"load average at start {os.getloadavg()[0]:.2f}; pop {args.pop}; {args.runs} runs each")

@@ -7,6 +7,7 @@ import sys
 
 import pytest
 import torch
+from torch._dynamo.utils import counters
 
 from prosky.neat import compile_genome
 from prosky.neat.tables.population import RowsStack
@@ -117,8 +118,10 @@ def test_blocks_with_several_envs_a_genome_follow_new_layouts():
     moved = (layouts + 5.0).clamp(scn.area_min, scn.area_max)  # other positions, other fitness
     tr.env.set_users(moved.repeat(5, 1, 1))
     assert not torch.allclose(tr.evaluator.evaluate(genomes)[0], before)
+    graphs = counters["stats"]["unique_graphs"]
     assert_same_evaluation(blocks, tr.evaluator, genomes, 1e-5, 1e-4)
     assert torch.equal(blocks.block_env.users, tr.env.users[:4])
+    assert counters["stats"]["unique_graphs"] == graphs  # new layouts reuse the compiled graph
 
 
 def test_blocks_need_the_same_layouts_for_every_genome():

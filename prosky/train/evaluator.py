@@ -31,6 +31,12 @@ UNROLL = 3
 #: inputs are the rollout's own fixed buffers (dynamo's guards check the outer call's arguments).
 INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_asserts": False}
 
+#: Added on CPU: the episode loop in C++ (inductor's cpp_wrapper) instead of generated Python, which
+#: allocates every buffer of the loop body from Python each iteration: episodes of 13.8-14.0 against
+#: 14.8-15.2 ms at pop 50, for a cold compile about 1 s longer and the same warm one
+#: (benchmarks/bench_first_generation.py --modes loop:3 loop:3:py).
+CPU_OPTIONS = {"cpp_wrapper": True}
+
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
 
@@ -49,11 +55,12 @@ class PopulationEvaluator:
     (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
     physics run compiled: on CPU the whole episode is one `torch.while_loop` (one call per generation)
     whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
-    unrolled chunks); on other devices, or with `episode_loop=False`, `chunk` unrolled steps per
-    `torch.compile`d call (no host-side loop condition). Every capacity growth compiles again. On
-    this 2-core CPU the loop's first generation took 16 s with an empty inductor cache and 10 s with a
-    warm one, against 27 s and 6 s for 10-step chunks (only graphs without a `while_loop` enter the FX
-    graph cache), at about the same episode time (benchmarks/bench_first_generation.py).
+    unrolled chunks), its loop in C++ (`CPU_OPTIONS`); on other devices, or with `episode_loop=False`,
+    `chunk` unrolled steps per `torch.compile`d call (no host-side loop condition). Every capacity
+    growth compiles again. On this 2-core CPU the loop's first generation took 16 s with an empty
+    inductor cache and 10 s with a warm one, against 27 s and 6 s for 10-step chunks (only graphs
+    without a `while_loop` enter the FX graph cache), at about the same episode time
+    (benchmarks/bench_first_generation.py, with inductor's Python wrapper).
 
     Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
     most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
@@ -81,6 +88,7 @@ class PopulationEvaluator:
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
         self.compile = compile and env.scenario.los_model == "always"
+        self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}))  # of the fused rollout
         self.net: PopulationModule | None = None
         self._fused = None
         self._fused_spec = None
@@ -177,6 +185,6 @@ class PopulationEvaluator:
         # constants are baked in), so a process that trains several scenarios, like an R_min sweep,
         # passes dynamo's default limit of 8 graphs per code object: allow many more.
         torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False, options=INDUCTOR_OPTIONS)
+        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False, options=self.options)
         self._fused_spec = key
         return self._fused
