@@ -3,7 +3,8 @@ ProSky row and the oracle's episode bound.
 
     python benchmarks/bench_quality.py [--rmin 0 0.5 1 1.5 2 2.5] [--seeds 10] [--first-seed 0]
                                        [--generations 1000] [--pop-size 50] [--marks 100 300]
-                                       [--observation reference_code|paper] [--engine tables|objects]
+                                       [--observation reference_code|paper]
+                                       [--engine tables|objects|neat-python]
                                        [--config INI] [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
@@ -15,7 +16,11 @@ published ProSky value and the episode upper bound, and writes everything as JSO
 A population whose every species stagnates (the published max_stagnation is 1000, so only past
 generation 1000) ends its r: the row is scored where it stopped and marked "(stopped)".
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
-(physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables).
+(physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables);
+`--engine neat-python` evolves with neat-python itself (the optional benchmark dependency, the
+reference for NEAT's semantics): one `neat.Population` per seed, each generation's genomes scored by
+prosky's compiled evaluator (the same fitness as the other engines), each seed with its own `random`
+state so that the interleaved seeds run as they would alone.
 `--config` trains with another neat-python INI instead of the published one (sized to the scenario's
 inputs and actions as the published one is); the JSON rows name it.
 """
@@ -25,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import statistics
 import time
 from pathlib import Path
@@ -33,13 +39,64 @@ import torch
 
 from prosky.baselines.oracle import episode_bound_gbps
 from prosky.neat import CompleteExtinctionException
-from prosky.sim import presets
+from prosky.sim import UavNomaEnv, presets
 from prosky.sim.observation import OBSERVATIONS
+from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
 
 #: Published ProSky sum rate (Gbit/s) at P_T = 20 dBm by r (reference/published.md).
 PUBLISHED = {0.0: 36.75, 0.5: 36.61, 1.0: 36.18, 1.5: 36.02, 2.0: 35.15, 2.5: 33.89}
+
+
+class NeatPythonTrainer:
+    """neat-python's own `Population`s (one per seed), scored by prosky's batched evaluator: the part of
+    `NeatTrainer` that bench_quality uses (`run`, `champions`, `generation`)."""
+
+    def __init__(self, scenario, config, seeds: list[int], compile: bool, ini: str | None) -> None:
+        import neat  # the optional benchmark dependency
+
+        from prosky.train.neat_trainer import PUBLISHED_INI
+
+        self.neat, self.scenario, self.config, self.compile = neat, scenario, config, compile
+        self.np_config = neat.Config(neat.DefaultGenome, neat.DefaultReproduction, neat.DefaultSpeciesSet,
+                                     neat.DefaultStagnation, str(ini or PUBLISHED_INI))
+        gc = self.np_config.genome_config  # sized to the scenario as neat_config_for sizes ours
+        gc.num_inputs, gc.num_outputs = config.genome.num_inputs, config.genome.num_outputs
+        gc.input_keys, gc.output_keys = list(config.genome.input_keys), list(config.genome.output_keys)
+        self.np_config.pop_size = config.neat.pop_size
+        self.populations, self.states = [], []
+        for s in seeds:
+            self.populations.append(neat.Population(self.np_config, seed=s))  # seeds `random` globally
+            self.states.append(random.getstate())
+        self.evaluators: dict[int, PopulationEvaluator] = {}  # by population size (neat-python's varies)
+        self.generation = 0
+
+    def _fitness(self, items, _config) -> None:
+        genomes = [g for _, g in items]
+        ev = self.evaluators.get(len(genomes))
+        if ev is None:
+            env = UavNomaEnv(self.scenario, num_envs=len(genomes))
+            ev = self.evaluators[len(genomes)] = PopulationEvaluator(env, self.config, len(genomes),
+                                                                     compile=self.compile)
+        for g, f in zip(genomes, ev.evaluate(genomes)[0].tolist(), strict=True):
+            g.fitness = f
+
+    def run(self, generations: int) -> None:
+        """Step every population up to `generations` in total, each on its own `random` state."""
+        while self.generation < generations:
+            for k, pop in enumerate(self.populations):
+                random.setstate(self.states[k])
+                try:
+                    pop.run(self._fitness, 1)
+                except self.neat.CompleteExtinctionException as e:
+                    raise CompleteExtinctionException(f"seed index {k}: neat-python: every species "
+                                                      "stagnated") from e
+                self.states[k] = random.getstate()
+            self.generation += 1
+
+    def champions(self) -> list:
+        return [p.best_genome for p in self.populations]
 
 
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
@@ -50,8 +107,11 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
     config = neat_config_for(scn, ini, pop_size=pop_size)
     bound = episode_bound_gbps(scn)
     t0 = time.perf_counter()
-    trainer = NeatTrainer(scn, config, list(range(first_seed, first_seed + seeds)), compile=compile,
-                          engine=engine)
+    seed_list = list(range(first_seed, first_seed + seeds))
+    if engine == "neat-python":
+        trainer = NeatPythonTrainer(scn, config, seed_list, compile, ini)
+    else:
+        trainer = NeatTrainer(scn, config, seed_list, compile=compile, engine=engine)
     for gen in sorted({m for m in marks if 0 < m < generations} | {generations}):
         stopped = None
         try:
@@ -82,7 +142,7 @@ def main() -> None:
     ap.add_argument("--pop-size", type=int, default=None, help="default: the published config's 50")
     ap.add_argument("--marks", type=int, nargs="*", default=[], help="also score the champions here")
     ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
-    ap.add_argument("--engine", choices=tuple(ENGINES), default="tables")
+    ap.add_argument("--engine", choices=(*ENGINES, "neat-python"), default="tables")
     ap.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
