@@ -1,13 +1,15 @@
 """The first compiled generation in a fresh process: torch.compile of the fused episode, cold and warm.
 
-    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 loop:3:py chunk:10] [--pop 50]
+    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 loop:3:-cpp_wrapper chunk:10]
+        [--pop 50]
 
 Each run is a new Python process that builds a `PopulationEvaluator(compile=True)` for the published
 experiment (presets.reference_code(), pop --pop, the published config's first generation) and times
 its first `evaluate` (dynamo, inductor and the C++ compiler), then the best of 10 more (the episode).
 A mode is `loop:U` (the episode as one `torch.while_loop` of U steps per iteration) or `chunk:C` (C
-unrolled steps per compiled call, num_steps / C calls); a third part `:py` compiles it with inductor's
-generated Python wrapper instead of prosky's C++ one on CPU (`CPU_OPTIONS`). "cold" runs get an empty
+unrolled steps per compiled call, num_steps / C calls); a third part `:-KEY[-KEY...]` leaves those of
+prosky's CPU inductor options (`CPU_OPTIONS` in prosky/train/evaluator.py) out, e.g. `:-cpp_wrapper`
+for inductor's generated Python wrapper. "cold" runs get an empty
 TORCHINDUCTOR_CACHE_DIR, as on a machine that never ran ProSky; "warm" runs share one cache directory
 per mode that a first, untimed process filled. Every round runs each mode cold, then warm. Prints
 process start-up (imports included), the first evaluation of each run, the episode, inductor's own
@@ -25,6 +27,8 @@ import subprocess
 import sys
 import tempfile
 
+from prosky.train.evaluator import CPU_OPTIONS
+
 WORKER = r"""
 import json, sys, time
 t_start = time.perf_counter()
@@ -32,16 +36,16 @@ import torch
 torch.set_num_threads(1)
 from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
-from prosky.train.evaluator import INDUCTOR_OPTIONS, PopulationEvaluator
+from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import neat_config_for
-pop, (kind, n, *wrapper) = int(sys.argv[1]), sys.argv[2].split(":")
+pop, (kind, n, *without) = int(sys.argv[1]), sys.argv[2].split(":")
 scn = presets.reference_code()
 cfg = neat_config_for(scn, pop_size=pop)
 genomes = TablePopulation(cfg, seed=0).ask()
 how = {"unroll": int(n)} if kind == "loop" else {"episode_loop": False, "chunk": int(n)}
 ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=pop), cfg, pop, compile=True, **how)
-if wrapper == ["py"]:
-    ev.options = dict(INDUCTOR_OPTIONS)
+for key in "".join(without).split("-"):
+    ev.options.pop(key, None)
 t0 = time.perf_counter()
 fitness, _ = ev.evaluate(genomes)
 t1 = time.perf_counter()
@@ -79,11 +83,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pop", type=int, default=50)
     args = ap.parse_args(argv)
     for m in args.modes:
-        kind, n, *wrapper = m.split(":") + [""]
-        bad_wrapper = wrapper not in ([""], ["py", ""])
-        if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad_wrapper:
-            ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally :py, "
-                     f"got {m!r}")
+        kind, n, *without = m.split(":")
+        dropped = "".join(without).split("-")
+        bad = len(without) > 1 or (without and (dropped[0] or not set(dropped[1:]) <= set(CPU_OPTIONS)))
+        if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad:
+            ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally "
+                     f":-KEY[-KEY...] with KEY among {', '.join(CPU_OPTIONS)}, got {m!r}")
     if args.runs < 1 or args.pop < 1:
         ap.error("--runs and --pop must be >= 1")
     print(f"load average at start {os.getloadavg()[0]:.2f}; pop {args.pop}; {args.runs} runs each")

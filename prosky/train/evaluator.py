@@ -19,23 +19,28 @@ MIN_DEPTH = 4
 #: (benchmarks/bench_unroll.py --hidden 8 16: min 23.0 against 19.6-19.9 ms).
 MIN_HIDDEN = 16
 
-#: Steps per iteration of the CPU episode loop (a divisor of num_steps is used). Each iteration of the
-#: generated loop allocates every buffer of its body at about 2.7 us each in Python on a 2-core CPU (14 for
-#: one step at pop 50), and the carried state is allocated once per iteration, not per step: 3 steps per
-#: iteration took 20 ms an episode against 25 ms for 1, and 5 gained under 1 ms more for a longer compile
-#: (benchmarks/bench_unroll.py).
-UNROLL = 3
+#: Steps per iteration of the CPU episode loop (a divisor of num_steps is used). With inductor's Python
+#: wrapper 3 steps an iteration paid off (each iteration allocated its buffers from Python: 20 against 25
+#: ms an episode, benchmarks/bench_unroll.py); with the C++ loop (`CPU_OPTIONS`) 1 step compiles 3-4 s
+#: faster for an episode under 1 ms slower at pop 50 (benchmarks/bench_first_generation.py --modes
+#: loop:1 loop:3: first generation 14.0 against 17.6-19.8 s cold, 7.7 against 10.3 s warm; episodes
+#: 12.6-13.1 against 12.1-12.2 ms).
+UNROLL = 1
 
 #: Inductor options of the fused rollout: no size, alignment and scalar asserts on its tensors. The
 #: generated wrapper checks every input of the loop body on every iteration (about 2 us each), and the
 #: inputs are the rollout's own fixed buffers (dynamo's guards check the outer call's arguments).
 INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_asserts": False}
 
-#: Added on CPU: the episode loop in C++ (inductor's cpp_wrapper) instead of generated Python, which
-#: allocates every buffer of the loop body from Python each iteration: episodes of 13.8-14.0 against
-#: 14.8-15.2 ms at pop 50, for a cold compile about 1 s longer and the same warm one
-#: (benchmarks/bench_first_generation.py --modes loop:3 loop:3:py).
-CPU_OPTIONS = {"cpp_wrapper": True}
+#: Added on CPU (benchmarks/bench_first_generation.py --modes loop:3 loop:3:-KEY measures each; pop 50,
+#: 3 steps an iteration, episodes in ms, medians of 2 fresh processes cold and 2 warm):
+#: - cpp_wrapper: the episode loop in C++ instead of generated Python, which allocates every buffer of
+#:   the loop body from Python each iteration: 13.5-13.9 against 15.7-15.8, for a compile about 1 s
+#:   longer cold and the same warm;
+#: - realize_reads_threshold 1 (inductor's default is 4): a value read more than once is computed once
+#:   into a buffer, not inlined into each reader (the observation was recomputed, gathers included,
+#:   inside the input layer's reduction loop): 11.9-12.2 against 13.5-13.9.
+CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1}
 
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
