@@ -54,7 +54,10 @@ class NeatPythonTrainer:
     `NeatTrainer` that bench_quality uses (`run`, `champions`, `generation`)."""
 
     def __init__(self, scenario, config, seeds: list[int], compile: bool, ini: str | None) -> None:
-        import neat  # the optional benchmark dependency
+        try:
+            import neat  # the optional benchmark dependency
+        except ImportError as e:
+            raise SystemExit("--engine neat-python: needs neat-python (pip install -e \".[bench]\")") from e
 
         from prosky.train.neat_trainer import PUBLISHED_INI
 
