@@ -39,8 +39,11 @@ INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_a
 #:   longer cold and the same warm;
 #: - realize_reads_threshold 1 (inductor's default is 4): a value read more than once is computed once
 #:   into a buffer, not inlined into each reader (the observation was recomputed, gathers included,
-#:   inside the input layer's reduction loop): 11.9-12.2 against 13.5-13.9.
-CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1}
+#:   inside the input layer's reduction loop): 11.9-12.2 against 13.5-13.9;
+#: - cpp.enable_loop_tail_vec off: the tails of loops shorter than a vector (the 11 inputs, the users,
+#:   the shares) run as scalar code instead of masked vector code, which AVX2 emulates element by element:
+#:   (1 step an iteration) 10.7-11.3 against 11.5-11.8 ms, the same compile times.
+CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_loop_tail_vec": False}
 
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
