@@ -65,10 +65,11 @@ class PopulationEvaluator:
     whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
     unrolled chunks), its loop in C++ (`CPU_OPTIONS`); on other devices, or with `episode_loop=False`,
     `chunk` unrolled steps per `torch.compile`d call (no host-side loop condition). Every capacity
-    growth compiles again. On this 2-core CPU the loop's first generation took 16 s with an empty
-    inductor cache and 10 s with a warm one, against 27 s and 6 s for 10-step chunks (only graphs
-    without a `while_loop` enter the FX graph cache), at about the same episode time
-    (benchmarks/bench_first_generation.py, with inductor's Python wrapper).
+    growth compiles again. On this 2-core CPU, with inductor's Python wrapper and 3 steps an
+    iteration, the loop's first generation took 16 s with an empty inductor cache and 10 s with a
+    warm one, against 27 s and 6 s for 10-step chunks (only graphs without a `while_loop` enter the
+    FX graph cache), at about the same episode time; with the C++ loop and 1 step, 12-14 s and 7-8 s
+    (benchmarks/bench_first_generation.py).
 
     Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
     most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
