@@ -73,7 +73,11 @@ class NeatPythonTrainer:
             self.populations.append(neat.Population(self.np_config, seed=s))  # seeds `random` globally
             self.states.append(random.getstate())
         self.evaluators: dict[int, PopulationEvaluator] = {}  # by population size (neat-python's varies)
-        self.generation = 0
+
+    @property
+    def generation(self) -> int:
+        """Generations every population has completed."""
+        return min(p.generation for p in self.populations)
 
     def _fitness(self, items, _config) -> None:
         genomes = [g for _, g in items]
@@ -96,7 +100,6 @@ class NeatPythonTrainer:
                     raise CompleteExtinctionException(f"seed index {k}: neat-python: every species "
                                                       "stagnated") from e
                 self.states[k] = random.getstate()
-            self.generation += 1
 
     def champions(self) -> list:
         return [p.best_genome for p in self.populations]
