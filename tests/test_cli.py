@@ -65,6 +65,8 @@ def test_evaluate_oracle_infeasible_is_reported():
     (("evaluate", "soa", "--device", "cuda:0"), "--device"),
     (("bench", "--steps", "1"), "--steps"),
     (("train", "neat", "--resume", "no-such.pkl", "--generations", "2"), "--resume"),
+    (("train", "neat", "--processes", "0"), "--processes"),
+    (("train", "neat", "--processes", "2", "--compile", "off", "--generations", "2"), "--processes"),
 ])
 def test_bad_arguments_exit_2_and_name_the_argument(args, names, tmp_path):
     if "cuda:0" in args:

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 
 import pytest
 import torch
+from _genomes import random_genomes
 from torch._dynamo.utils import counters
 
+import prosky.train.evaluator as evaluator_module
 from prosky.neat import compile_genome
 from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
+from prosky.train.worker import EpisodeWorker, can_fork
 
 TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
         "charts/SPS", "neat/species", "neat/mean_nodes", "neat/mean_connections")
@@ -133,6 +138,69 @@ def test_blocks_need_the_same_layouts_for_every_genome():
     mixed = UavNomaEnv(scn, num_envs=4, users=layouts.repeat(2, 1, 1))  # genomes see different layouts
     assert PopulationEvaluator(mixed, cfg, 4, compile=True, block=3).block == 4
     assert PopulationEvaluator(periodic, cfg, 4, 2, compile=False, block=3).block == 4  # eager: one batch
+
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="worker processes need fork (Linux)")
+
+
+@needs_fork
+def test_worker_process_gives_the_numbers_of_one_process(monkeypatch):
+    """Blocks split round-robin between this process and a forked worker give the numbers, bit for bit,
+    of the same blocks in one process: also after the capacities grow (new spec, compiled anew in both)
+    and after new layouts (the worker starts again)."""
+    monkeypatch.setattr(evaluator_module, "MIN_HIDDEN", 2)  # small first capacities, so that they grow
+    monkeypatch.setattr(evaluator_module, "MIN_DEPTH", 2)
+    scn, cfg = small(pop=7)
+    two = PopulationEvaluator(UavNomaEnv(scn, num_envs=7), cfg, 7, compile=True, processes=2)
+    one = PopulationEvaluator(UavNomaEnv(scn, num_envs=7), cfg, 7, compile=True, processes=1, block=4)
+    assert (two.block, one.block) == (4, 4)  # 2 blocks, the second filled up with copies
+    small_genomes = random_genomes(cfg, 7, seed=1, max_mutations=2)
+    grown = random_genomes(cfg, 7, seed=2, max_mutations=60)
+    specs = []
+    for genomes in (small_genomes, grown):
+        (fa, sa), (fb, sb) = two.evaluate(genomes), one.evaluate(genomes)
+        assert torch.equal(fa, fb) and torch.equal(sa, sb)
+        specs.append(two.net.capacities)
+    assert specs[1]["hidden"] > specs[0]["hidden"]  # the second population outgrew the first spec
+    (worker,) = two.workers
+    assert worker.pid != os.getpid()
+    moved = (torch.tensor(scn.users) + 5.0).clamp(scn.area_min, scn.area_max)
+    for ev in (two, one):
+        ev.env.set_users(moved)
+    (fa, _), (fb, _) = two.evaluate(grown), one.evaluate(grown)
+    assert torch.equal(fa, fb) and two.workers[0].pid != worker.pid  # a new worker, for the new layouts
+    assert torch.equal(two.block_env.users, one.block_env.users)
+
+
+@needs_fork
+def test_a_failed_worker_is_reported_and_replaced():
+    scn, cfg = small(pop=4)
+    ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, compile=True, processes=2)
+    genomes = random_genomes(cfg, 4, seed=3, max_mutations=4)
+    before = ev.evaluate(genomes)[0]
+    os.kill(ev.workers[0].pid, signal.SIGKILL)
+    with pytest.raises(RuntimeError, match=r"episode worker \(pid \d+\) exited with code -9"):
+        ev.evaluate(genomes)
+    assert ev.workers == []  # closed: the next evaluation forks a new one
+    assert torch.equal(ev.evaluate(genomes)[0], before)
+    worker = EpisodeWorker(ev.runner)  # an error inside the worker comes back with its traceback
+    worker.submit([((), ev.net.spec)])
+    with pytest.raises(RuntimeError, match=r"(?s)failed:.*TypeError"):
+        worker.collect()
+    worker.close()
+    with pytest.raises(RuntimeError, match="nothing was submitted"):
+        worker.collect()
+
+
+def test_processes_argument_is_checked():
+    scn, cfg = small(pop=4)
+    env = UavNomaEnv(scn, num_envs=4)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="processes: must be an integer >= 1"):
+            PopulationEvaluator(env, cfg, 4, compile=True, processes=bad)
+    with pytest.raises(ValueError, match="processes: more than 1 needs compile=True"):
+        PopulationEvaluator(env, cfg, 4, compile=False, processes=2)
+    assert PopulationEvaluator(env, cfg, 4, compile=False).processes == 1  # eager: one process
 
 
 def test_seeds_batched_equal_independent_runs():

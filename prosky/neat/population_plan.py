@@ -148,16 +148,17 @@ class _Subset:
         return self.source.node_names(int(self.index[p]), key)
 
 
-def genome_blocks(genomes: Sequence[Any], size: int) -> list[Any]:
-    """``genomes`` (a list, or a source with ``enabled_edges``) as consecutive blocks of exactly ``size``
-    genomes for ``plan_population``, the last filled up with copies of the final genome; the source's
-    connection genes are read once for all blocks."""
+def padded_population(genomes: Sequence[Any], size: int) -> Any:
+    """``genomes`` (a list, or a source with ``enabled_edges``) filled up to a multiple of ``size`` with
+    copies of the final genome, for ``plan_population``: consecutive blocks of ``size`` genomes, the last
+    one padded. ``genomes`` itself when its length is already a multiple."""
     if size < 1 or not len(genomes):
-        raise ValueError(f"genome_blocks: need genomes and size >= 1, got {len(genomes)} and {size}")
-    source = genomes if hasattr(genomes, "enabled_edges") else _ObjectGenomes(genomes)
-    edges = source.enabled_edges()
+        raise ValueError(f"padded_population: need genomes and size >= 1, got {len(genomes)} and {size}")
     P = len(genomes)
-    return [_Subset(source, np.minimum(np.arange(s, s + size), P - 1), edges) for s in range(0, P, size)]
+    if P % size == 0:
+        return genomes
+    source = genomes if hasattr(genomes, "enabled_edges") else _ObjectGenomes(genomes)
+    return _Subset(source, np.minimum(np.arange(-(-P // size) * size), P - 1), source.enabled_edges())
 
 
 _DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table

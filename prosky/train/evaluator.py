@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import torch
 
-from ..neat.compile_population import PopulationModule, population_forward
-from ..neat.population_plan import genome_blocks
+from ..neat.compile_population import PopulationModule, PopulationParams
+from ..neat.population_plan import padded_population
 from ..sim import UavNomaEnv
+from .episode_runner import EpisodeRunner
+from .worker import EpisodeWorker, can_fork
 
 #: Depth capacity to start from: NEAT genomes reach 3-4 nodes deep within a few dozen generations, and
 #: each capacity growth compiles the fused rollout again (10-15 s here), while passes beyond a genome's
@@ -45,9 +49,6 @@ INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_a
 #:   (1 step an iteration) 10.7-11.3 against 11.5-11.8 ms, the same compile times.
 CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_loop_tail_vec": False}
 
-#: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
-RECOMPILE_LIMIT = 256
-
 #: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
 #: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
 #: slots), so a rollout of thousands of genomes streams them from memory 300 times an episode, while a
@@ -56,31 +57,47 @@ RECOMPILE_LIMIT = 256
 BLOCK = 1000
 
 
+def default_processes(env: UavNomaEnv, compile: bool) -> int:
+    """Processes a compiled CPU evaluation uses by default: 2 where there are 2 cores to run them on
+    and a worker can be forked (one torch thread each), else 1."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    usable = compile and env.device.type == "cpu" and env.scenario.los_model == "always" and can_fork()
+    return 2 if usable and cores >= 2 and torch.get_num_threads() == 1 else 1
+
+
 class PopulationEvaluator:
     """Evaluates N genomes x E envs each in `env` (which holds N * E envs, genome-major).
 
     One `PopulationModule` is kept and reloaded in place every generation, so its padded capacities
     (and any compiled graph) survive. With `compile=True` (and LoS always) forward -> argmax -> env
-    physics run compiled: on CPU the whole episode is one `torch.while_loop` (one call per generation)
-    whose body is `unroll` steps (a graph of a few steps compiles several times faster than long
-    unrolled chunks), its loop in C++ (`CPU_OPTIONS`); on other devices, or with `episode_loop=False`,
-    `chunk` unrolled steps per `torch.compile`d call (no host-side loop condition). Every capacity
-    growth compiles again. On this 2-core CPU, with inductor's Python wrapper and 3 steps an
-    iteration, the loop's first generation took 16 s with an empty inductor cache and 10 s with a
-    warm one, against 27 s and 6 s for 10-step chunks (only graphs without a `while_loop` enter the
-    FX graph cache), at about the same episode time; with the C++ loop and 1 step, 12-14 s and 7-8 s
-    (benchmarks/bench_first_generation.py).
+    physics run compiled (`EpisodeRunner`): on CPU the whole episode is one `torch.while_loop` (one
+    call per generation) whose body is `unroll` steps (a graph of a few steps compiles several times
+    faster than long unrolled chunks), its loop in C++ (`CPU_OPTIONS`); on other devices, or with
+    `episode_loop=False`, `chunk` unrolled steps per `torch.compile`d call (no host-side loop
+    condition). Every capacity growth compiles again. On this 2-core CPU, with inductor's Python
+    wrapper and 3 steps an iteration, the loop's first generation took 16 s with an empty inductor
+    cache and 10 s with a warm one, against 27 s and 6 s for 10-step chunks (only graphs without a
+    `while_loop` enter the FX graph cache), at about the same episode time; with the C++ loop and 1
+    step, 12-14 s and 7-8 s (benchmarks/bench_first_generation.py).
 
     Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
     most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
     generator; the last block is filled up with copies of its last genome, whose results are dropped.
     Blocks need every genome to see the same layouts (the env's users repeat with period E);
     otherwise one block holds all.
+
+    `processes` > 1 (CPU, compiled, LoS always) splits the blocks round-robin between this process
+    and `processes - 1` forked `EpisodeWorker`s, at least one block each: this process loads every
+    block's parameters, sends the workers theirs, runs its own, then collects. The default
+    (`default_processes`) is 2 on a CPU with 2 usable cores and 1 torch thread. The numbers do not
+    change: each genome's episode is computed alone, the same code on the same shapes. Workers start
+    at the first evaluation, and again after `set_users`.
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
                  compile: bool = False, chunk: int = 10, unroll: int = UNROLL,
-                 block: int | None = None, episode_loop: bool | None = None) -> None:
+                 block: int | None = None, episode_loop: bool | None = None,
+                 processes: int | None = None) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         if block is not None and (not isinstance(block, int) or isinstance(block, bool) or block < 1):
@@ -97,19 +114,28 @@ class PopulationEvaluator:
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
         self.compile = compile and env.scenario.los_model == "always"
+        if processes is None:
+            processes = default_processes(env, self.compile)
+        if not isinstance(processes, int) or isinstance(processes, bool) or processes < 1:
+            raise ValueError(f"processes: must be an integer >= 1 or None, got {processes!r}")
+        if processes > 1 and not (self.compile and cpu and can_fork()):
+            raise ValueError("processes: more than 1 needs compile=True, a CPU env with los_model 'always' "
+                             "and a platform that can fork (Linux)")
+        self.processes = processes
         self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}))  # of the fused rollout
         self.net: PopulationModule | None = None
-        self._fused = None
-        self._fused_spec = None
+        self.workers: list[EpisodeWorker] = []
         self.max_block = (BLOCK if cpu else n_genomes) if block is None else block
         self._plan_blocks()
 
     def _plan_blocks(self) -> None:
-        """`block` and `block_env` for the env's current layouts."""
+        """`block`, `block_env` and `runner` for the env's current layouts (workers start anew)."""
         env, n, e = self.env, self.n, self.e
         users = env.users.view(n, e, *env.users.shape[1:])
         same = bool((users == users[:1]).all())  # genome g's E envs see genome 0's layouts, every g
         blocks = -(-n // self.max_block) if self.compile and same else 1
+        k = min(self.processes, n) if self.compile and same else 1
+        blocks = k * -(-blocks // k)  # as many for each process
         self.block = -(-n // blocks)  # equal blocks: the last one is filled up with fewer copies
         self._users = env.users
         self.block_env = env
@@ -118,8 +144,18 @@ class PopulationEvaluator:
                                         dtype=env.dtype, users=env.users[: self.block * e],
                                         validate_actions=env.validate_actions)
             self.block_env.generator = env.generator  # one random stream, checkpointed with the env
+        self.runner = EpisodeRunner(self.block_env, e, self.compile, self.chunk, self.unroll,
+                                    self.episode_loop, self.options)
+        self.close()
+        self._worker_count = k - 1
 
-    def _load(self, genomes: list) -> PopulationModule:
+    def close(self) -> None:
+        """Stop the worker processes (they start again at the next evaluation)."""
+        for w in self.workers:
+            w.close()
+        self.workers = []
+
+    def _load(self, genomes) -> PopulationModule:
         if self.net is None:
             self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device,
                                         min_depth=MIN_DEPTH, min_hidden=MIN_HIDDEN)
@@ -128,72 +164,35 @@ class PopulationEvaluator:
         return self.net
 
     @torch.no_grad()
-    def evaluate(self, genomes: list) -> tuple[torch.Tensor, torch.Tensor]:
+    def evaluate(self, genomes) -> tuple[torch.Tensor, torch.Tensor]:
         """(fitness [N], mean summed SE per step [N]) of `genomes`: one episode each, averaged over E."""
         if len(genomes) != self.n:
             raise ValueError(f"genomes: expected {self.n}, got {len(genomes)}")
         if self.env.users is not self._users:  # set_users since: the blocks follow the new layouts
             self._plan_blocks()
         if self.block == self.n:
-            return self._evaluate_block(genomes)
-        parts = [self._evaluate_block(g) for g in genome_blocks(genomes, self.block)]
+            net = self._load(genomes)
+            return self.runner.run(net.params(), net.spec)
+        net = self._load(padded_population(genomes, self.block))  # every block at once
+        params, spec, b = net.params(), net.spec, self.block
+        count, k = net.capacities["population"] // b, 1 + self._worker_count
+
+        def block(i: int) -> PopulationParams:  # block i's genomes: contiguous views
+            return PopulationParams(*(t[i * b : (i + 1) * b] for t in params))
+
+        if not self.workers:
+            self.workers = [EpisodeWorker(self.runner) for _ in range(self._worker_count)]
+        try:
+            for w, worker in enumerate(self.workers, start=1):  # theirs first, so that they start early
+                worker.submit([(tuple(t.numpy() for t in block(i)), spec) for i in range(w, count, k)])
+            parts: list = [None] * count
+            for i in range(0, count, k):
+                parts[i] = self.runner.run(block(i), spec)
+            for w, worker in enumerate(self.workers, start=1):
+                for i, part in zip(range(w, count, k), worker.collect(), strict=True):
+                    parts[i] = part
+        except BaseException:  # a worker failed, or this process was interrupted: start afresh next time
+            self.close()
+            raise
         fitness, se = (torch.cat([p[i] for p in parts])[: self.n] for i in range(2))
         return fitness, se
-
-    def _evaluate_block(self, genomes) -> tuple[torch.Tensor, torch.Tensor]:
-        """One episode of `block` genomes in `block_env`."""
-        env, e, T = self.block_env, self.e, self.env.scenario.num_steps
-        net = self._load(genomes)
-        obs, _ = env.reset()
-        total_r = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
-        total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
-        if self.compile:
-            step, state, alpha = env.functional()
-            fused = self._fused_rollout(step, net)
-            params = net.params()
-            for _ in range(T // self.chunk):
-                state, alpha, obs, total_r, total_se = fused(state, alpha, obs, total_r, total_se, params)
-        else:
-            params, spec = net.params(), net.spec
-            for _ in range(T):
-                scores = population_forward(obs, params, spec)  # [N, E, n_out]
-                obs, r, _, _, info = env.step(scores.argmax(-1).view(-1))
-                total_r += r
-                total_se += info["se"].sum(-1)
-        return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
-
-    def _fused_rollout(self, step, net: PopulationModule):
-        """The compiled `chunk`-step function for the net's current spec (rebuilt only when it changes)."""
-        spec = net.spec
-        env = self.block_env
-        key = (spec, id(env.users), id(env.clusters))  # new layouts mean new physics constants
-        if self._fused is not None and self._fused_spec == key:
-            return self._fused
-        n, e, chunk, unroll = self.block, self.e, self.chunk, self.unroll
-
-        def one_step(state, alpha, obs, total_r, total_se, params):
-            scores = population_forward(obs, params, spec)  # [N, E, n_out]
-            out = step(state, alpha, scores.argmax(-1).view(n * e))
-            return out.state, out.alpha, out.obs, total_r + out.reward, total_se + out.se.sum(-1)
-
-        def rollout_chunk(state, alpha, obs, total_r, total_se, params):
-            if self.episode_loop:  # all `chunk` (= num_steps) steps in one while_loop
-                def body(i, *carry):
-                    for _ in range(unroll):
-                        carry = one_step(*carry, params)
-                    return (i + 1, *carry)
-
-                i0 = torch.zeros((), dtype=torch.int64, device=state.device)
-                return torch.while_loop(lambda i, *carry: i < chunk // unroll, body,
-                                        (i0, state, alpha, obs, total_r, total_se))[1:]
-            for _ in range(chunk):
-                state, alpha, obs, total_r, total_se = one_step(state, alpha, obs, total_r, total_se, params)
-            return state, alpha, obs, total_r, total_se
-
-        # Every trainer and every capacity growth compiles this same code object anew (the scenario's
-        # constants are baked in), so a process that trains several scenarios, like an R_min sweep,
-        # passes dynamo's default limit of 8 graphs per code object: allow many more.
-        torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False, options=self.options)
-        self._fused_spec = key
-        return self._fused

@@ -43,12 +43,14 @@ class NeatTrainer:
     K * P genomes x E envs, `num_steps` env steps, fitness = the mean per-step reward averaged over the
     genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md. With
     `layouts` [E, U, 2] the e-th env of every genome serves layout e (training across layouts).
+    `processes` is the evaluator's (`PopulationEvaluator`: None for its default).
     """
 
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
                  device: str | torch.device = "cpu", compile: bool = False, bound_gbps: float | None = None,
                  reporters: list[TrainingReporter] | None = None,
-                 layouts: torch.Tensor | None = None, engine: str = "tables") -> None:
+                 layouts: torch.Tensor | None = None, engine: str = "tables",
+                 processes: int | None = None) -> None:
         if engine not in ENGINES:
             raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
         self.scenario, self.config, self.seeds = scenario, config, list(seeds)
@@ -65,7 +67,8 @@ class NeatTrainer:
         self.layouts = layouts
         self.env = UavNomaEnv(scenario, num_envs=n_genomes * envs_per_genome, device=device,
                               seed=self.seeds[0], users=users)
-        self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile)
+        self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile,
+                                             processes=processes)
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
         self.env_steps = 0

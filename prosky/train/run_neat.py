@@ -48,8 +48,14 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         bounds = [episode_bound_gbps(scn.replace(users=tuple(map(tuple, u.tolist())))) for u in layouts]
         train_bound = None if None in bounds else sum(bounds) / len(bounds)
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
-    trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
-                          bound_gbps=train_bound, layouts=layouts, engine=args.engine)
+    try:
+        trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
+                              bound_gbps=train_bound, layouts=layouts, engine=args.engine,
+                              processes=args.processes)
+    except ValueError as e:
+        if str(e).startswith("processes:"):  # the evaluator's rule, under the option's name
+            raise ValueError(f"argument --{e}") from e
+        raise
     if args.resume:
         trainer.load_state(args.resume)
         if trainer.generation >= args.generations:
