@@ -1,13 +1,14 @@
 """Compiled CPU evaluation of a large population in blocks of genomes against one batch of all of them.
 
     python benchmarks/bench_eval_block.py [--pop 5000] [--blocks 0 250 500 1000 2000] [--rounds 3]
-        [--threads 1]
+        [--threads 1] [--processes 1]
 
 The published experiment's episode (presets.reference_code(), 300 steps, one env per genome) for
 --pop genomes of the published config's first generation (full_direct: 352 connection genes each),
 evaluated by `PopulationEvaluator(compile=True, block=B)` for each B (0: all genomes in one batch),
 side by side in one process: one warm-up evaluation each (the torch.compile), then --rounds rounds
-that time every evaluator once, in rotating order. Prints ms and us per genome (min and median over
+that time every evaluator once, in rotating order. --processes splits the blocks between that many
+processes (1, the default: the block size alone is measured). Prints ms and us per genome (min and median over
 the rounds) and checks that every block size gives the one-batch fitness (rtol 1e-5).
 """
 
@@ -32,6 +33,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--blocks", type=int, nargs="+", default=[0, 250, 500, 1000, 2000])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--processes", type=int, default=1, help="PopulationEvaluator(processes=)")
     args = ap.parse_args(argv)
     if args.pop < 1 or args.rounds < 1 or any(b < 0 for b in args.blocks):
         ap.error("--pop and --rounds must be >= 1, --blocks >= 0")
@@ -42,7 +44,8 @@ def main(argv: list[str] | None = None) -> None:
     env = UavNomaEnv(scn, num_envs=args.pop)
     evaluators, warm = {}, {}
     for b in args.blocks:
-        ev = PopulationEvaluator(env, cfg, args.pop, compile=True, block=b or args.pop)
+        ev = PopulationEvaluator(env, cfg, args.pop, compile=True, block=b or args.pop,
+                                 processes=args.processes)
         t0 = time.perf_counter()
         fitness, _ = ev.evaluate(genomes)
         warm[b] = time.perf_counter() - t0

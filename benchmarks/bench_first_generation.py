@@ -1,7 +1,7 @@
 """The first compiled generation in a fresh process: torch.compile of the fused episode, cold and warm.
 
-    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 loop:3:-cpp_wrapper chunk:10]
-        [--pop 50]
+    python benchmarks/bench_first_generation.py [--runs 2] [--modes loop:3 loop:3:-cpp_wrapper chunk:10
+        loop:1@2] [--pop 50]
 
 Each run is a new Python process that builds a `PopulationEvaluator(compile=True)` for the published
 experiment (presets.reference_code(), pop --pop, the published config's first generation) and times
@@ -9,7 +9,9 @@ its first `evaluate` (dynamo, inductor and the C++ compiler), then the best of 1
 A mode is `loop:U` (the episode as one `torch.while_loop` of U steps per iteration) or `chunk:C` (C
 unrolled steps per compiled call, num_steps / C calls); a third part `:-KEY[-KEY...]` leaves those of
 prosky's CPU inductor options (`CPU_OPTIONS` in prosky/train/evaluator.py) out, e.g. `:-cpp_wrapper`
-for inductor's generated Python wrapper. "cold" runs get an empty
+for inductor's generated Python wrapper; a suffix `@P` evaluates in P processes (`processes=P`: the
+forked workers compile their own copy of the episode at the same time; without it, 1 process, so the
+episode itself is timed). "cold" runs get an empty
 TORCHINDUCTOR_CACHE_DIR, as on a machine that never ran ProSky; "warm" runs share one cache directory
 per mode that a first, untimed process filled. Every round runs each mode cold, then warm. Prints
 process start-up (imports included), the first evaluation of each run, the episode, inductor's own
@@ -38,12 +40,14 @@ from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import neat_config_for
-pop, (kind, n, *without) = int(sys.argv[1]), sys.argv[2].split(":")
+pop, (mode, processes) = int(sys.argv[1]), (sys.argv[2].split("@") + ["1"])[:2]
+kind, n, *without = mode.split(":")
 scn = presets.reference_code()
 cfg = neat_config_for(scn, pop_size=pop)
 genomes = TablePopulation(cfg, seed=0).ask()
 how = {"unroll": int(n)} if kind == "loop" else {"episode_loop": False, "chunk": int(n)}
-ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=pop), cfg, pop, compile=True, **how)
+ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=pop), cfg, pop, compile=True, processes=int(processes),
+                         **how)
 for key in "".join(without).split("-"):
     ev.options.pop(key, None)
 t0 = time.perf_counter()
@@ -83,12 +87,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pop", type=int, default=50)
     args = ap.parse_args(argv)
     for m in args.modes:
-        kind, n, *without = m.split(":")
+        base, *procs = m.split("@")
+        kind, n, *without = base.split(":")
         dropped = "".join(without).split("-")
         bad = len(without) > 1 or (without and (dropped[0] or not set(dropped[1:]) <= set(CPU_OPTIONS)))
+        bad = bad or len(procs) > 1 or (procs and not (procs[0].isdigit() and int(procs[0]) >= 1))
         if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad:
             ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally "
-                     f":-KEY[-KEY...] with KEY among {', '.join(CPU_OPTIONS)}, got {m!r}")
+                     f":-KEY[-KEY...] with KEY among {', '.join(CPU_OPTIONS)}, then optionally @P (processes "
+                     f">= 1), got {m!r}")
     if args.runs < 1 or args.pop < 1:
         ap.error("--runs and --pop must be >= 1")
     print(f"load average at start {os.getloadavg()[0]:.2f}; pop {args.pop}; {args.runs} runs each")

@@ -1,7 +1,7 @@
 """The speed bar: the published experiment with our batched trainer against neat-python's own loop.
 
     python benchmarks/bench_neat_vs_neatpython.py [--generations 50] [--np-generations 3] [--full]
-        [--engines tables objects] [--threads 1] [--no-numpy-env] [--late-conns 0]
+        [--engines tables objects] [--processes 0] [--threads 1] [--no-numpy-env] [--late-conns 0]
         [--out runs/bench_neat_vs_neatpython.json]
 
 The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000 generations.
@@ -18,7 +18,8 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   population pruned to --late-conns connections, which brackets it from below.
 - ours: `NeatTrainer(presets.reference_code(), neat_config_for(scn), [0], compile=True, engine=E)` for
   each NEAT engine E of --engines (tables: the gene-table engine, the default; objects: the reference
-  object engine), interleaved generation by generation; the first
+  object engine) and each evaluation process count of --processes (0: the library's default, 2 on a
+  2-core CPU; compiled runs only), interleaved generation by generation; the first
   generation (which includes torch.compile) is timed on its own, then --generations generations split
   into `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). Also compile=False.
   --full also runs the whole 1000-generation experiment end to end (construction and compile included,
@@ -134,11 +135,12 @@ class NeatPythonRun:
 class OursRun:
     """Our NeatTrainer with `evaluator.evaluate` wrapped (on the instance) to time the evaluation."""
 
-    def __init__(self, compile: bool, seed: int = 0, engine: str = "tables") -> None:
+    def __init__(self, compile: bool, seed: int = 0, engine: str = "tables", processes: int = 0) -> None:
         scn = presets.reference_code()
         t0 = time.perf_counter()
-        self.trainer = NeatTrainer(scn, neat_config_for(scn), [seed], compile=compile, engine=engine)
-        self.engine = engine
+        self.trainer = NeatTrainer(scn, neat_config_for(scn), [seed], compile=compile, engine=engine,
+                                   processes=processes or None)
+        self.engine, self.processes = engine, self.trainer.evaluator.processes
         self.init_s = time.perf_counter() - t0
         self.compile = compile
         self.total_s: list[float] = []
@@ -158,13 +160,13 @@ class OursRun:
         ev.evaluate = timed_evaluate
 
     def step(self) -> None:
-        fused_before = getattr(self.trainer.evaluator, "_fused", None)
+        fused_before = self.trainer.evaluator.runner._fused
         graphs = graphs_compiled()
         t0 = time.perf_counter()
         m = self.trainer.step()
         self.total_s.append(time.perf_counter() - t0)
         self.connections.append(m["neat/mean_connections"])
-        self.rebuilds.append(int(getattr(self.trainer.evaluator, "_fused", None) is not fused_before))
+        self.rebuilds.append(int(self.trainer.evaluator.runner._fused is not fused_before))  # this process's
         self.compiles.append(graphs_compiled() - graphs)
 
 
@@ -199,13 +201,13 @@ def run(args) -> dict:
 
     ours = {}
     for engine in args.engines:
-        for compile in (True, False):
-            r = OursRun(compile, seed=args.seed, engine=engine)
+        for compile, processes in [(True, p) for p in args.processes] + [(False, 1)]:
+            r = OursRun(compile, seed=args.seed, engine=engine, processes=processes)
             t0 = time.perf_counter()
             r.trainer.step()  # first generation: includes torch.compile with compile=True
             r.first_s = time.perf_counter() - t0
             r.eval_s.clear()
-            name = f"{engine}, {'compile' if compile else 'eager'}"
+            name = f"{engine}, compile, {r.processes} proc" if compile else f"{engine}, eager"
             ours[name] = r
             print(f"ours {name}: construction {r.init_s:.2f} s, first generation {r.first_s:.2f} s")
 
@@ -222,14 +224,17 @@ def run(args) -> dict:
         print(f"round {i + 1}/{rounds}: {done}; ours {mine} (last generation)")
 
     full = {}
-    for engine in args.engines if args.full else []:
+    for engine, processes in [(e, p) for e in args.engines for p in args.processes] if args.full else []:
         torch._dynamo.reset()  # compile again in this process (inductor's on-disk cache still applies)
         graphs0 = graphs_compiled()
         t0 = time.perf_counter()
         scn = presets.reference_code()
-        tr = NeatTrainer(scn, neat_config_for(scn), [args.seed], compile=True, engine=engine)
+        tr = NeatTrainer(scn, neat_config_for(scn), [args.seed], compile=True, engine=engine,
+                         processes=processes or None)
         tr.run(GENERATIONS_FULL)
-        f = full[engine] = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
+        tr.evaluator.close()
+        key = f"{engine}, compile, {tr.evaluator.processes} proc"
+        f = full[key] = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
                             "graphs_compiled": graphs_compiled() - graphs0,
                             "best_fitness_last": tr.history[-1]["charts/best_fitness"],
                             "mean_connections_last": tr.history[-1]["neat/mean_connections"],
@@ -237,7 +242,7 @@ def run(args) -> dict:
         steps = tr.env.num_envs * scn.num_steps  # per generation; SPS = steps / the generation's seconds
         gen_s = [steps / h["charts/SPS"] for h in tr.history]
         f["slow_generations"] = [(g, round(x, 2)) for g, x in enumerate(gen_s) if x > 1.0]  # compiles
-        print(f"full run, {engine}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s, "
+        print(f"full run, {key}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s, "
               f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
               f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
 
@@ -272,7 +277,7 @@ def run(args) -> dict:
         res["neat_python"][k] = s
     for name, r in ours.items():
         s = _summary(r.total_s, r.eval_s)
-        s |= {"compile": r.compile, "engine": r.engine, "construction_s": r.init_s,
+        s |= {"compile": r.compile, "engine": r.engine, "processes": r.processes, "construction_s": r.init_s,
               "first_generation_s": r.first_s,
               "mean_connections": statistics.fmean(r.connections), "fused_rebuilds": sum(r.rebuilds),
               "recompiles": sum(r.compiles),
@@ -288,8 +293,8 @@ def _verdict(res: dict, target_s: float) -> dict:
     base = res["neat_python"].get("math")
     out: dict = {"target_s": target_s}
     for name, o in res["ours"].items():
-        measured = o["compile"] and o["engine"] in res["full"]
-        ours_run_s = res["full"][o["engine"]]["wall_s"] if measured else o["projected_1000_s"]
+        measured = name in res["full"]
+        ours_run_s = res["full"][name]["wall_s"] if measured else o["projected_1000_s"]
         v = {"ours_1000_s": ours_run_s, "ours_1000_measured": measured,
              "target_met": ours_run_s <= target_s}
         if base:
@@ -327,8 +332,8 @@ def markdown(res: dict) -> str:
                      f"{s['total_ms_mean']:.1f} ({s['total_ms_median']:.1f}, {s['total_ms_max']:.0f}) | "
                      f"{s['first_generation_s']:.2f} | {s['projected_1000_s']:.1f} (projected) | "
                      f"{s['mean_connections']:.0f} |")
-    for engine, f in res["full"].items():
-        lines.append(f"| ours, {engine}, compile, whole run | {f['generations']} | - | - | "
+    for name, f in res["full"].items():
+        lines.append(f"| ours, {name}, whole run | {f['generations']} | - | - | "
                      f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
                      f"{f['mean_connections_last']:.0f} (last) |")
     lines.append("")
@@ -342,8 +347,8 @@ def markdown(res: dict) -> str:
             lines.append(f"- ours {name}: {o['recompiles']} recompile(s) during the {o['generations']} timed "
                          f"generations ({o['fused_rebuilds']} fused-rollout rebuilds)"
                          + (f", costing {costs} s" if costs else "")
-                         + (f"; the whole run compiled {res['full'][o['engine']]['graphs_compiled']} graphs"
-                            if o["engine"] in res["full"] else ""))
+                         + (f"; the whole run compiled {res['full'][name]['graphs_compiled']} graphs in this "
+                            "process" if name in res["full"] else ""))
         if "eval_ratio" in x:
             lines.append(
                 f"- ours {name}: neat-python eval / ours eval = {x['eval_ratio']:.1f}x, total / total = "
@@ -379,6 +384,8 @@ def main(argv: list[str] | None = None) -> None:
                          "run's last mean, else 12, about where our 1000-generation run ends)")
     ap.add_argument("--engines", nargs="+", choices=list(ENGINES), default=["tables"],
                     help="our NEAT engines to time (side by side)")
+    ap.add_argument("--processes", nargs="+", type=int, default=[0],
+                    help="evaluation processes of the compiled runs (0: the library's default), side by side")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench_neat_vs_neatpython.json")
     args = ap.parse_args(argv)

@@ -3,6 +3,7 @@
     python benchmarks/bench_scale.py [--settings 50,500,5000,10x50] [--modes compile,eager]
         [--engines tables,objects]
         [--compile-max 500] [--generations 3] [--generations-large 2] [--large 5000] [--threads 1]
+        [--processes 0]
         [--out-dir runs/bench_scale/]
 
 The published experiment's work per generation (presets.reference_code(), 300 steps, one env per
@@ -13,7 +14,8 @@ for settings of at least --large genomes, where the Python NEAT tell is slow), s
 `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). compile=True is timed only
 for settings of at most --compile-max genomes (pop 50, 500 and 10 x 50 by default). The cost should grow
 sub-linearly in the genome count until the CPU is saturated: the per-genome column shows it.
---engines picks the NEAT engines (default tables; tables,objects times both, row by row).
+--engines picks the NEAT engines (default tables; tables,objects times both, row by row). --processes
+is the compiled evaluation's (0: the library's default, 2 on a 2-core CPU with 1 torch thread).
 Writes bench_scale.json, bench_scale.md and bench_scale.png (log-log: ms per generation and us per
 genome against genomes per generation) to --out-dir.
 """
@@ -51,12 +53,13 @@ def parse_setting(text: str) -> tuple[int, int]:
     return 1, int(text)
 
 
-def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str = "tables") -> dict:
+def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str = "tables",
+              processes: int = 0) -> dict:
     """Construction, warm-up generation and `generations` timed generations of one trainer."""
     scn = presets.reference_code()
     t0 = time.perf_counter()
     tr = NeatTrainer(scn, neat_config_for(scn, pop_size=pop), list(range(seeds)), compile=compile,
-                     engine=engine)
+                     engine=engine, processes=(processes or None) if compile else None)
     init_s = time.perf_counter() - t0
     evals: list[float] = []
     ev, orig = tr.evaluator, tr.evaluator.evaluate
@@ -74,11 +77,11 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
     totals, rebuilds, conns = [], 0, []
     graphs = graphs_compiled()
     for _ in range(generations):
-        fused = getattr(ev, "_fused", None)
+        fused = ev.runner._fused
         t0 = time.perf_counter()
         m = tr.step()
         totals.append(time.perf_counter() - t0)
-        rebuilds += int(getattr(ev, "_fused", None) is not fused)
+        rebuilds += int(ev.runner._fused is not fused)
         conns.append(m["neat/mean_connections"])
     recompiles = graphs_compiled() - graphs
     n = seeds * pop
@@ -86,7 +89,8 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
     med = statistics.median
     neats = [t - e for t, e in zip(totals, evals, strict=True)]
     return {"setting": f"{seeds}x{pop}" if seeds > 1 else str(pop), "seeds": seeds, "pop_size": pop,
-            "genomes": n, "compile": compile, "engine": engine, "generations": generations,
+            "genomes": n, "compile": compile, "engine": engine, "processes": ev.processes,
+            "generations": generations,
             "construction_s": init_s,
             "warmup_s": warm_s, "warmup_eval_s": warm_eval_s,
             "total_ms": 1e3 * total, "total_ms_median": 1e3 * statistics.median(totals),
@@ -181,6 +185,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--large", type=int, default=5000, help="genomes from which --generations-large holds")
     ap.add_argument("--engines", default="tables", help="NEAT engines, comma-separated: tables, objects")
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    ap.add_argument("--processes", type=int, default=0, help="compiled evaluation's processes (0: default)")
     ap.add_argument("--out-dir", default="runs/bench_scale/")
     args = ap.parse_args(argv)
 
@@ -200,7 +205,7 @@ def main(argv: list[str] | None = None) -> None:
         for engine, mode in ((e, m) for e in engines for m in modes):
             if mode == "compile" and n > args.compile_max:
                 continue
-            r = bench_one(seeds, pop, mode == "compile", gens, engine)
+            r = bench_one(seeds, pop, mode == "compile", gens, engine, args.processes)
             rows.append(r)
             print(f"{r['setting']:>6} {engine:>7} {mode:>7}: warm-up {r['warmup_s']:.2f} s, "
                   f"eval {r['eval_ms']:.1f} ms, "

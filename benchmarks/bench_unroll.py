@@ -40,9 +40,12 @@ PROSKY_HIDDEN = evaluator_mod.MIN_HIDDEN
 def make_variant(scn, unroll: int, asserts: bool, generations: int, hidden: int) -> dict:
     """A trainer whose evaluator unrolls `unroll` steps, compiled with or without asserts, with
     `hidden` hidden slots to start from."""
-    tr = NeatTrainer(scn, neat_config_for(scn), [0], compile=True)
-    tr.evaluator = PopulationEvaluator(tr.env, tr.config, tr.pop_size, compile=True, unroll=unroll)
-    evaluator_mod.INDUCTOR_OPTIONS = {} if asserts else PROSKY_OPTIONS  # read when it compiles
+    tr = NeatTrainer(scn, neat_config_for(scn), [0], compile=True, processes=1)
+    tr.evaluator = PopulationEvaluator(tr.env, tr.config, tr.pop_size, compile=True, unroll=unroll,
+                                       processes=1)  # one process: the episode itself is measured
+    if asserts:  # torch's defaults for the asserts (the options are read when the rollout compiles)
+        for key in PROSKY_OPTIONS:
+            tr.evaluator.options.pop(key)
     evaluator_mod.MIN_HIDDEN = hidden  # read when the evaluator first loads genomes
     try:
         t = time.perf_counter()
@@ -51,7 +54,7 @@ def make_variant(scn, unroll: int, asserts: bool, generations: int, hidden: int)
         for _ in range(generations):
             tr.step()
     finally:
-        evaluator_mod.INDUCTOR_OPTIONS, evaluator_mod.MIN_HIDDEN = PROSKY_OPTIONS, PROSKY_HIDDEN
+        evaluator_mod.MIN_HIDDEN = PROSKY_HIDDEN
     genomes = tr.populations[0].ask()
     eager = PopulationEvaluator(tr.env, tr.config, tr.pop_size, compile=False)
     diff = float((tr.evaluator.evaluate(genomes)[0] - eager.evaluate(genomes)[0]).abs().max())
