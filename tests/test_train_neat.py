@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 import torch
@@ -190,6 +191,62 @@ def test_a_failed_worker_is_reported_and_replaced():
     worker.close()
     with pytest.raises(RuntimeError, match="nothing was submitted"):
         worker.collect()
+
+
+def _alive(pid: int) -> bool:
+    """Whether process `pid` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@needs_fork
+def test_worker_ends_with_a_killed_parent_and_ignores_sigint(tmp_path):
+    """A worker whose parent is killed (no close, no atexit) exits instead of waiting forever; a SIGINT
+    (a terminal's Ctrl-C reaches the whole process group) leaves it serving."""
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "sys.path.insert(0, sys.argv[1])\n"
+        "from test_train_neat import small\n"
+        "from prosky.sim import UavNomaEnv\n"
+        "from prosky.train.evaluator import PopulationEvaluator\n"
+        "from prosky.train.worker import EpisodeWorker\n"
+        "scn, cfg = small(pop=4)\n"
+        "ev = PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, compile=True, processes=2)\n"
+        "w = EpisodeWorker(ev.runner)\n"
+        "os.kill(w.pid, signal.SIGINT)\n"
+        "w.submit([])\n"
+        "assert w.collect() == []\n"
+        "print(w.pid, flush=True)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n")
+    tests_dir = os.path.dirname(os.path.abspath(__file__))
+    p = subprocess.run([sys.executable, str(script), tests_dir], capture_output=True, text=True, timeout=120)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    pid = int(p.stdout.split()[0])
+    for _ in range(100):
+        if not _alive(pid):
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(pid, signal.SIGKILL)
+        pytest.fail(f"worker {pid} outlived its killed parent")
+
+
+def _in_daemon(_) -> tuple[bool, int]:
+    scn, cfg = small(pop=4)
+    return can_fork(), PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, compile=True).processes
+
+
+@needs_fork
+def test_no_workers_from_a_daemonic_process():
+    """multiprocessing.Pool workers are daemonic and may not fork children: one process there."""
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        assert pool.map(_in_daemon, [0]) == [(False, 1)]
 
 
 def test_processes_argument_is_checked():

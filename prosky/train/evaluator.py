@@ -87,11 +87,13 @@ class PopulationEvaluator:
     otherwise one block holds all.
 
     `processes` > 1 (CPU, compiled, LoS always) splits the blocks round-robin between this process
-    and `processes - 1` forked `EpisodeWorker`s, at least one block each: this process loads every
-    block's parameters, sends the workers theirs, runs its own, then collects. The default
-    (`default_processes`) is 2 on a CPU with 2 usable cores and 1 torch thread. The numbers do not
-    change: each genome's episode is computed alone, the same code on the same shapes. Workers start
-    at the first evaluation, and again after `set_users`.
+    and up to `processes - 1` forked `EpisodeWorker`s (no more workers than blocks to give them):
+    this process loads every block's parameters, sends the workers theirs, runs its own, then
+    collects. The default (`default_processes`) is 2 on a CPU with 2 usable cores and 1 torch thread.
+    No number changes: each genome's episode is computed apart from the others' (bit for bit the same
+    in the tests, across block sizes and processes). Workers start at the first evaluation, and again
+    after `set_users`; `len(workers)` is how many run (none where blocks are not used: genomes that
+    see different layouts, or eager evaluation).
     """
 
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
@@ -120,7 +122,7 @@ class PopulationEvaluator:
             raise ValueError(f"processes: must be an integer >= 1 or None, got {processes!r}")
         if processes > 1 and not (self.compile and cpu and can_fork()):
             raise ValueError("processes: more than 1 needs compile=True, a CPU env with los_model 'always' "
-                             "and a platform that can fork (Linux)")
+                             "and a platform that can fork (Linux, outside a daemonic process)")
         self.processes = processes
         self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}))  # of the fused rollout
         self.net: PopulationModule | None = None
@@ -135,8 +137,9 @@ class PopulationEvaluator:
         same = bool((users == users[:1]).all())  # genome g's E envs see genome 0's layouts, every g
         blocks = -(-n // self.max_block) if self.compile and same else 1
         k = min(self.processes, n) if self.compile and same else 1
-        blocks = k * -(-blocks // k)  # as many for each process
+        blocks = k * -(-blocks // k)  # about as many for each process
         self.block = -(-n // blocks)  # equal blocks: the last one is filled up with fewer copies
+        k = min(k, -(-n // self.block))  # a process for each block at most
         self._users = env.users
         self.block_env = env
         if self.block < n:

@@ -48,6 +48,9 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         bounds = [episode_bound_gbps(scn.replace(users=tuple(map(tuple, u.tolist())))) for u in layouts]
         train_bound = None if None in bounds else sum(bounds) / len(bounds)
     use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
+    if (args.processes or 1) > 1 and not use_compile:
+        raise ValueError("argument --processes: more than 1 needs the compiled evaluation (--compile on, or "
+                         "--compile auto with --generations >= 50)")
     try:
         trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
                               bound_gbps=train_bound, layouts=layouts, engine=args.engine,
@@ -70,7 +73,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                "generations": args.generations, "pop_size": config.neat.pop_size,
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
                "config": str(args.config or "published"), "engine": args.engine,
-               "device": str(device), "compile": use_compile, "episode_bound_gbps": bound}
+               "device": str(device), "compile": use_compile, "processes": trainer.evaluator.processes,
+               "episode_bound_gbps": bound}
     for r in reporters:
         r.on_start(hparams, args.generations - trainer.generation)
     checkpoint = logdir / "checkpoint.pkl"

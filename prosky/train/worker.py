@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
+import signal
 import sys
 import traceback
 import weakref
@@ -13,14 +15,17 @@ import torch
 from ..neat.compile_population import PopulationParams, PopulationSpec
 from .episode_runner import EpisodeRunner
 
-#: The start method: the child is a copy of the parent (its runner, env and any compiled rollout), so
-#: nothing is pickled or imported at start and the child may skip the compile the parent already did.
+#: The start method: the child is a copy of the parent (its runner and env), so nothing is pickled or
+#: imported at start; a compiled rollout the parent already holds comes along (after a failed worker is
+#: replaced, say), otherwise the child compiles its own while the parent compiles.
 START_METHOD = "fork"
 
 
 def can_fork() -> bool:
-    """Whether worker processes can start here (Linux, where forking a torch CPU process is supported)."""
-    return sys.platform.startswith("linux") and START_METHOD in multiprocessing.get_all_start_methods()
+    """Whether worker processes can start here: Linux (where forking a torch CPU process is supported),
+    outside a daemonic process (a multiprocessing Pool's workers may not have children)."""
+    return (sys.platform.startswith("linux") and START_METHOD in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)
 
 
 Job = tuple[tuple[np.ndarray, ...], PopulationSpec]
@@ -32,13 +37,16 @@ class EpisodeWorker:
 
     Parameters travel as numpy arrays (pickled by value, about 6 KB a genome at 16 hidden slots):
     torch tensors sent through a pipe would be moved to shared memory first, which costs more than
-    the copy. The child ends when the parent closes the pipe, calls `close`, or exits (daemon).
+    the copy. The child ends on `close` (or garbage collection), when the parent exits or is killed
+    (it watches the parent's sentinel), or when the pipe closes; it ignores SIGINT, which a terminal
+    sends the whole process group: the parent decides (it closes its workers when interrupted).
     """
 
     def __init__(self, runner: EpisodeRunner) -> None:
         ctx = multiprocessing.get_context(START_METHOD)
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, runner), daemon=True, name="prosky-episodes")
+        self._proc = ctx.Process(target=_serve, args=(child, self._conn, runner), daemon=True,
+                                 name="prosky-episodes")
         self._proc.start()
         child.close()
         self._pending = 0
@@ -87,15 +95,24 @@ def _stop(conn, proc) -> None:
         pass
     conn.close()
     proc.join(2.0)
-    if proc.is_alive():
-        proc.terminate()
+    for end in (proc.terminate, proc.kill):
+        if not proc.is_alive():
+            return
+        end()
         proc.join(1.0)
 
 
-def _serve(conn, runner: EpisodeRunner) -> None:
-    """The child's loop: one message of jobs per generation, one reply; None or a closed pipe ends it."""
+def _serve(conn, parent_end, runner: EpisodeRunner) -> None:
+    """The child's loop: one message of jobs per generation, one reply; None, a closed pipe or the
+    parent's exit ends it."""
+    parent_end.close()  # the fork's copy of the parent's end: else the pipe never reads as closed
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     torch.set_num_threads(1)
+    parent = multiprocessing.parent_process()
+    watched = [conn] + ([parent.sentinel] if parent is not None else [])
     while True:
+        if conn not in multiprocessing.connection.wait(watched):
+            return  # the parent is gone
         try:
             jobs = conn.recv()
         except EOFError:
