@@ -122,7 +122,9 @@ def _serve(conn, parent_end, runner: EpisodeRunner) -> None:
         try:
             out = []
             for arrays, spec in jobs:
-                params = PopulationParams(*(torch.from_numpy(a) for a in arrays))
+                # unpickled arrays point into the message's bytes, at some 16-byte offset; torch's
+                # allocator aligns the copies to 64 bytes, as the parent's own buffers are
+                params = PopulationParams(*(torch.from_numpy(a).clone() for a in arrays))
                 fitness, se = runner.run(params, spec)
                 out.append((fitness.numpy(), se.numpy()))
             conn.send(("ok", out))
