@@ -236,8 +236,9 @@ def test_worker_ends_with_a_killed_parent_and_ignores_sigint(tmp_path):
 
 
 def _in_daemon(_) -> tuple[bool, int]:
-    scn, cfg = small(pop=4)
-    return can_fork(), PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, compile=True).processes
+    n = evaluator_module.MIN_GENOMES_FOR_WORKERS  # enough genomes for 2 processes elsewhere
+    scn, cfg = small(pop=n)
+    return can_fork(), PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True).processes
 
 
 @needs_fork
@@ -258,6 +259,11 @@ def test_processes_argument_is_checked():
     with pytest.raises(ValueError, match="processes: more than 1 needs compile=True"):
         PopulationEvaluator(env, cfg, 4, compile=False, processes=2)
     assert PopulationEvaluator(env, cfg, 4, compile=False).processes == 1  # eager: one process
+    assert PopulationEvaluator(env, cfg, 4, compile=True).processes == 1  # too few genomes for a worker
+    n = evaluator_module.MIN_GENOMES_FOR_WORKERS
+    cores = len(os.sched_getaffinity(0))
+    expected = 2 if can_fork() and cores >= 2 and torch.get_num_threads() == 1 else 1
+    assert PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True).processes == expected
 
 
 def test_seeds_batched_equal_independent_runs():

@@ -57,12 +57,22 @@ CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_lo
 BLOCK = 1000
 
 
-def default_processes(env: UavNomaEnv, compile: bool) -> int:
-    """Processes a compiled CPU evaluation uses by default: 2 where there are 2 cores to run them on
-    and a worker can be forked (one torch thread each), else 1."""
+#: Fewest genomes for which a compiled CPU evaluation uses 2 processes by default. On this 2-core
+#: CPU (benchmarks/bench_processes.py, the published experiment, evaluation time of 2 processes over
+#: 1): 0.70 at 100 and 200 genomes and 0.64-0.70 at 500, in every run; at 50 from 0.87 to 1.20 across
+#: runs of the same command in one hour (the whole 1000-generation run: 16.6 against 18.5 s in one
+#: run, 17.0 against 16.3 s in another), so a population of 50 stays in 1 process.
+MIN_GENOMES_FOR_WORKERS = 100
+
+
+def default_processes(env: UavNomaEnv, compile: bool, n_genomes: int) -> int:
+    """Processes a compiled CPU evaluation of `n_genomes` uses by default: 2 from
+    `MIN_GENOMES_FOR_WORKERS` genomes where there are 2 cores to run them on and a worker can be forked
+    (one torch thread each), else 1."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     usable = compile and env.device.type == "cpu" and env.scenario.los_model == "always" and can_fork()
-    return 2 if usable and cores >= 2 and torch.get_num_threads() == 1 else 1
+    many = n_genomes >= MIN_GENOMES_FOR_WORKERS
+    return 2 if usable and many and cores >= 2 and torch.get_num_threads() == 1 else 1
 
 
 class PopulationEvaluator:
@@ -89,7 +99,8 @@ class PopulationEvaluator:
     `processes` > 1 (CPU, compiled, LoS always) splits the blocks round-robin between this process
     and up to `processes - 1` forked `EpisodeWorker`s (no more workers than blocks to give them):
     this process loads every block's parameters, sends the workers theirs, runs its own, then
-    collects. The default (`default_processes`) is 2 on a CPU with 2 usable cores and 1 torch thread.
+    collects. The default (`default_processes`) is 2 from `MIN_GENOMES_FOR_WORKERS` genomes on a CPU
+    with 2 usable cores and 1 torch thread.
     No number changes: each genome's episode is computed apart from the others' (bit for bit the same
     in the tests, across block sizes and processes). Workers start at the first evaluation, and again
     after `set_users`; `len(workers)` is how many run (none where blocks are not used: genomes that
@@ -117,7 +128,7 @@ class PopulationEvaluator:
         self.n, self.e = n_genomes, envs_per_genome
         self.compile = compile and env.scenario.los_model == "always"
         if processes is None:
-            processes = default_processes(env, self.compile)
+            processes = default_processes(env, self.compile, n_genomes)
         if not isinstance(processes, int) or isinstance(processes, bool) or processes < 1:
             raise ValueError(f"processes: must be an integer >= 1 or None, got {processes!r}")
         if processes > 1 and not (self.compile and cpu and can_fork()):
