@@ -95,8 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="torch.compile the fused evaluation (auto: on from 50 generations, where "
                            "the seconds it takes to compile pay off)")
     neat.add_argument("--processes", type=positive_int, default=None,
-                      help="processes of the compiled CPU evaluation (default: 2 with 2 usable cores and "
-                           "--threads 1, else 1); the numbers do not depend on it")
+                      help="processes of the compiled CPU evaluation (default: 2 from 100 genomes with 2 "
+                           "usable cores and --threads 1, else 1); the numbers do not depend on it")
     neat.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
     ev = sub.add_parser("evaluate", help="evaluate a baseline, the oracle or a champion")
