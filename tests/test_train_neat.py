@@ -261,7 +261,7 @@ def test_processes_argument_is_checked():
     assert PopulationEvaluator(env, cfg, 4, compile=False).processes == 1  # eager: one process
     assert PopulationEvaluator(env, cfg, 4, compile=True).processes == 1  # too few genomes for a worker
     n = evaluator_module.MIN_GENOMES_FOR_WORKERS
-    cores = len(os.sched_getaffinity(0))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     expected = 2 if can_fork() and cores >= 2 and torch.get_num_threads() == 1 else 1
     assert PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True).processes == expected
 
