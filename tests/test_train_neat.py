@@ -20,7 +20,7 @@ from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
-from prosky.train.worker import EpisodeWorker, can_fork
+from prosky.train.worker import EpisodeWorker, can_fork, usable_cpus
 
 TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
         "charts/SPS", "neat/species", "neat/mean_nodes", "neat/mean_connections")
@@ -261,8 +261,7 @@ def test_processes_argument_is_checked():
     assert PopulationEvaluator(env, cfg, 4, compile=False).processes == 1  # eager: one process
     assert PopulationEvaluator(env, cfg, 4, compile=True).processes == 1  # too few genomes for a worker
     n = evaluator_module.MIN_GENOMES_FOR_WORKERS
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    expected = 2 if can_fork() and cores >= 2 and torch.get_num_threads() == 1 else 1
+    expected = 2 if can_fork() and usable_cpus() >= 2 and torch.get_num_threads() == 1 else 1
     assert PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True).processes == expected
 
 

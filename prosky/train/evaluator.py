@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import os
-
 import torch
 
 from ..neat.compile_population import PopulationModule, PopulationParams
 from ..neat.population_plan import padded_population
 from ..sim import UavNomaEnv
 from .episode_runner import EpisodeRunner
-from .worker import EpisodeWorker, can_fork
+from .worker import EpisodeWorker, can_fork, usable_cpus
 
 #: Depth capacity to start from: NEAT genomes reach 3-4 nodes deep within a few dozen generations, and
 #: each capacity growth compiles the fused rollout again (10-15 s here), while passes beyond a genome's
@@ -69,10 +67,9 @@ def default_processes(env: UavNomaEnv, compile: bool, n_genomes: int) -> int:
     """Processes a compiled CPU evaluation of `n_genomes` uses by default: 2 from
     `MIN_GENOMES_FOR_WORKERS` genomes where there are 2 cores to run them on and a worker can be forked
     (one torch thread each), else 1."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     usable = compile and env.device.type == "cpu" and env.scenario.los_model == "always" and can_fork()
     many = n_genomes >= MIN_GENOMES_FOR_WORKERS
-    return 2 if usable and many and cores >= 2 and torch.get_num_threads() == 1 else 1
+    return 2 if usable and many and usable_cpus() >= 2 and torch.get_num_threads() == 1 else 1
 
 
 class PopulationEvaluator:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing
 import multiprocessing.connection
+import os
 import signal
 import sys
 import traceback
@@ -26,6 +27,11 @@ def can_fork() -> bool:
     outside a daemonic process (a multiprocessing Pool's workers may not have children)."""
     return (sys.platform.startswith("linux") and START_METHOD in multiprocessing.get_all_start_methods()
             and not multiprocessing.current_process().daemon)
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity where the platform reports one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 Job = tuple[tuple[np.ndarray, ...], PopulationSpec]
