@@ -13,9 +13,12 @@ generation (torch.compile happens there), then --generations timed generations (
 for settings of at least --large genomes, where the Python NEAT tell is slow), split into
 `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). compile=True is timed only
 for settings of at most --compile-max genomes (pop 50, 500 and 10 x 50 by default). The cost should grow
-sub-linearly in the genome count until the CPU is saturated: the per-genome column shows it.
+sub-linearly in the genome count until the CPU is saturated: the per-genome column shows it. The
+evaluation's "load" column is the part of it this process spends planning the genomes and writing them
+into the padded tensors, before any episode runs.
 --engines picks the NEAT engines (default tables; tables,objects times both, row by row). --processes
-is the compiled evaluation's (0: the library's default, 2 on a 2-core CPU with 1 torch thread).
+is the compiled evaluation's (0: the library's default, 2 from 100 genomes on a 2-core CPU with 1 torch
+thread, else 1).
 Writes bench_scale.json, bench_scale.md and bench_scale.png (log-log: ms per generation and us per
 genome against genomes per generation) to --out-dir.
 """
@@ -32,6 +35,7 @@ from pathlib import Path
 
 import torch
 
+import prosky.train.evaluator as evaluator_module
 from prosky.sim import presets
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
@@ -71,18 +75,35 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
         return out
 
     ev.evaluate = timed_evaluate  # instance attribute: this trainer only
-    t0 = time.perf_counter()
-    tr.step()
-    warm_s, warm_eval_s = time.perf_counter() - t0, evals.pop()
-    totals, rebuilds, conns = [], 0, []
-    graphs = graphs_compiled()
-    for _ in range(generations):
-        fused = ev.runner._fused
+    loads: list[float] = []  # per evaluation: the genomes planned and written into the padded tensors
+    orig_load, orig_pad = ev._load, evaluator_module.padded_population
+
+    def timed(fn):
+        def run(*args):
+            t = time.perf_counter()
+            out = fn(*args)
+            loads.append(time.perf_counter() - t)
+            return out
+        return run
+
+    ev._load = timed(orig_load)
+    evaluator_module.padded_population = timed(orig_pad)  # the blocks' padding, also before any episode
+    try:
         t0 = time.perf_counter()
-        m = tr.step()
-        totals.append(time.perf_counter() - t0)
-        rebuilds += int(ev.runner._fused is not fused)
-        conns.append(m["neat/mean_connections"])
+        tr.step()
+        warm_s, warm_eval_s = time.perf_counter() - t0, evals.pop()
+        loads.clear()
+        totals, rebuilds, conns = [], 0, []
+        graphs = graphs_compiled()
+        for _ in range(generations):
+            fused = ev.runner._fused
+            t0 = time.perf_counter()
+            m = tr.step()
+            totals.append(time.perf_counter() - t0)
+            rebuilds += int(ev.runner._fused is not fused)
+            conns.append(m["neat/mean_connections"])
+    finally:
+        evaluator_module.padded_population = orig_pad
     recompiles = graphs_compiled() - graphs
     n = seeds * pop
     total, ev_mean = statistics.fmean(totals), statistics.fmean(evals)
@@ -95,6 +116,7 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
             "warmup_s": warm_s, "warmup_eval_s": warm_eval_s,
             "total_ms": 1e3 * total, "total_ms_median": 1e3 * statistics.median(totals),
             "eval_ms": 1e3 * ev_mean, "neat_ms": 1e3 * (total - ev_mean),
+            "load_ms": 1e3 * sum(loads) / generations,
             "eval_ms_median": 1e3 * med(evals), "neat_ms_median": 1e3 * med(neats),
             "us_per_genome_median": 1e6 * med(totals) / n,
             "us_per_genome": 1e6 * total / n, "eval_us_per_genome": 1e6 * ev_mean / n,
@@ -109,16 +131,21 @@ def markdown(res: dict) -> str:
              f"end {' / '.join(f'{v:.2f}' for v in m['loadavg_end'])}; {m['cpu_count']} CPUs, torch threads "
              f"{m['threads']}, torch {m['torch']}; reference_code, 300 steps, 1 env per genome", "",
              "Per generation: mean (median) over the timed generations; a fused-rollout rebuild (a new "
-             "torch.compile) lands in the mean, not in the median. env-steps/s: of the mean evaluation.", "",
-             "| setting | genomes | engine | mode | gens | warm-up s | eval ms/gen | NEAT ms/gen | "
+             "torch.compile) lands in the mean, not in the median. env-steps/s: of the mean evaluation. "
+             "load: of the evaluation, the mean time this process spent planning the genomes and "
+             "writing them into the padded tensors (before any episode; with 2 processes the worker "
+             "waits for it).", "",
+             "| setting | genomes | engine | mode | gens | warm-up s | eval ms/gen | of which load | "
+             "NEAT ms/gen | "
              "total ms/gen | us/genome | eval us/genome | env-steps/s | recompiles (spec rebuilds) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         rc = f"{r['recompiles']} ({r['fused_rebuilds']})" if r["compile"] else "-"
         lines.append(f"| {r['setting']} | {r['genomes']} | {r.get('engine', 'objects')} | "
                      f"{'compile' if r['compile'] else 'eager'} | "
                      f"{r['generations']} | {r['warmup_s']:.2f} | "
                      f"{r['eval_ms']:.1f} ({r['eval_ms_median']:.1f}) | "
+                     f"{r['load_ms']:.1f} | "
                      f"{r['neat_ms']:.1f} ({r['neat_ms_median']:.1f}) | "
                      f"{r['total_ms']:.1f} ({r['total_ms_median']:.1f}) | "
                      f"{r['us_per_genome']:.0f} ({r['us_per_genome_median']:.0f}) | "
