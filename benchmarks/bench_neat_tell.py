@@ -7,7 +7,7 @@ against another git revision of the whole package.
 For each size, a ``TablePopulation`` on the published config (pop_size set to the size) is told
 seeded random fitnesses for --generations generations after two untimed ones; the table gives the
 median milliseconds of a generation and of a generation per genome, and the table's width (the
-connection columns, the distinct genes the population holds) and species at the end.
+connection keys, the distinct connection genes the population holds) and species at the end.
 --compatibility-threshold replaces the published 3.0 (which keeps one species under random fitness)
 to breed many species. With --baseline-ref, REF's tree is
 exported to a temporary directory and the same work runs there; each round runs both trees in
@@ -106,7 +106,7 @@ def compare(trees: dict[str, Path], args: argparse.Namespace) -> None:
     print(f"load average at start {os.getloadavg()[0]:.2f}; this tree's HEAD {head.stdout.strip()}; "
           f"{args.generations} timed generations x {args.rounds} rounds per tree")
     cols = " | ".join(f"{n}: ms / gen (median) | us / genome" for n in trees)
-    print(f"| pop | connection columns | species | {cols} |"
+    print(f"| pop | connection keys | species | {cols} |"
           + (" baseline / this tree |" if len(trees) > 1 else ""))
     print("|---" * (3 + 2 * len(trees) + (len(trees) > 1)) + "|")
     for pop in args.sizes:

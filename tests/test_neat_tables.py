@@ -4,6 +4,7 @@ crossover and mutation, structural invariants, checkpoints, and a solved XOR."""
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
 import random
 from pathlib import Path
@@ -19,6 +20,8 @@ from prosky.neat.genome import configure_crossover
 from prosky.neat.graphs import creates_cycle
 from prosky.neat.mutation import mutate
 from prosky.neat.tables import GeneTable, TablePopulation, distances
+from prosky.neat.tables.distance import Distances
+from prosky.neat.tables.gene_table import CONN_FIELDS, EMPTY, NODE_FIELDS
 from prosky.neat.tables.population import Member
 from prosky.neat.tables.speciation import speciate
 from prosky.neat.tables.variation import crossover, mutate_attributes, mutate_structure
@@ -39,10 +42,13 @@ def test_round_trip_keeps_every_gene():
     t = GeneTable.from_genomes(genomes, cfg.genome)
     for r, g in enumerate(genomes):
         assert gene_dicts(t.genome(r, g.key)) == gene_dicts(g)
-    t.c_on[:, 0] = False  # a column nobody holds any more is dropped, the rest keep their genes
     dropped = (int(t.conn_in[0]), int(t.conn_out[0]))
+    for r in range(t.rows):  # a key nobody holds any more is dropped, the rest keep their genes
+        t.keep_conns(r, t.c_rank[r, : t.c_len[r]] != 0)
+    K = t.K
     t.compact()
-    assert dropped not in t.conn_col
+    assert dropped not in t.conn_rank and t.K == K - 1
+    assert sorted(t.conn_rank.values()) == list(range(t.K))
     for r, g in enumerate(genomes):
         _, conns = gene_dicts(g)
         conns.pop(dropped, None)
@@ -59,36 +65,44 @@ def test_distances_equal_genome_distance():
     np.testing.assert_allclose(d, ref, rtol=1e-12, atol=1e-12)
 
 
-def test_distances_from_a_few_rows_read_only_their_columns():
-    """Representatives against every genome: the columns they lack hold no shared gene, so restricting
-    the cells read to theirs gives ``Genome.distance`` still."""
+def test_distances_from_a_few_rows_equal_genome_distance():
+    """Representatives against every genome, the way speciation asks: ``Genome.distance`` still, also
+    through one ``Distances`` asked twice, and for genomes that hold no gene of a kind."""
     cfg = make_config()
     genomes = random_genomes(cfg, 30, seed=6)
+    genomes[5].connections.clear()
     t = GeneTable.from_genomes(genomes, cfg.genome)
     reps = np.array([4, 17])
-    assert 2 * t.c_on[reps, : t.K].any(0).sum() < t.K  # the restricted path is the one taken
     d = distances(t, reps, np.arange(30), cfg.genome)
     ref = np.array([[genomes[a].distance(b, cfg.genome) for b in genomes] for a in reps])
     np.testing.assert_allclose(d, ref, rtol=1e-12, atol=1e-12)
+    to_all = Distances(t, np.arange(30), cfg.genome)
+    np.testing.assert_array_equal(to_all.of(reps), d)
+    np.testing.assert_array_equal(to_all.of([5]), distances(t, [5], np.arange(30), cfg.genome))
+    np.testing.assert_allclose(to_all.of([5])[0], [genomes[5].distance(b, cfg.genome) for b in genomes],
+                               rtol=1e-12, atol=1e-12)
     assert distances(t, reps, np.arange(0), cfg.genome).shape == (2, 0)
 
 
-def test_take_with_columns_equals_take_then_compact():
+def test_take_compact_equals_take_then_compact():
+    """Keys held only by rows not taken are dropped, the others renumbered in order; genes unchanged."""
     cfg = make_config()
     genomes = random_genomes(cfg, 12, seed=4)
     t = GeneTable.from_genomes(genomes, cfg.genome)
     rows = [5, 1, 1, 9, 0]
-    t.c_on[:, 3] = False  # a column nobody holds
     expected = t.take(rows)
-    expected.compact(spare=7)
-    got = t.take(rows, *t.take(rows).live_columns(), spare=7)
-    assert (got.K, got.N) == (expected.K, expected.N) and got.conn_col == expected.conn_col
-    assert got.node_col == expected.node_col and got.c_w.shape == expected.c_w.shape
+    expected.compact()
+    got = t.take(rows, compact=True)
+    assert (got.K, got.N) == (expected.K, expected.N) and got.conn_rank == expected.conn_rank
+    assert got.node_rank == expected.node_rank and (got.K, got.N) < (t.K, t.N)  # some keys went
+    held = {k for r in rows for k in genomes[r].connections}
+    assert set(got.conn_rank) == held
+    order = [k for k in t.conn_rank if k in held]  # the surviving keys keep their order
+    assert sorted(got.conn_rank, key=got.conn_rank.get) == order
     for r, src in enumerate(rows):
-        assert gene_dicts(got.genome(r, 0)) == gene_dicts(expected.genome(r, 0))
-        assert gene_dicts(got.genome(r, 0))[1].keys() <= gene_dicts(genomes[src])[1].keys()
-    with pytest.raises(ValueError, match="both conn_cols and node_cols"):
-        t.take(rows, conn_cols=np.arange(2))
+        assert gene_dicts(got.genome(r, 0)) == gene_dicts(expected.genome(r, 0)) == gene_dicts(genomes[src])
+        ranks = got.c_rank[r, : got.c_len[r]]
+        assert (np.diff(ranks) > 0).all() and (got.c_rank[r, got.c_len[r]:] == EMPTY).all()
 
 
 def test_variation_on_a_slice_equals_variation_on_row_indices():
@@ -106,6 +120,12 @@ def test_variation_on_a_slice_equals_variation_on_row_indices():
     assert bred[0] == bred[1]
     assert bred[0][6:] == [gene_dicts(t.genome(r, 0)) for r in (1, 2)]
     assert bred[0][0] != gene_dicts(t.genome(3, 0))
+    kids = t.take(parents + [1, 2])  # the partners as rows of t itself: the same genes
+    crossover(kids, slice(0, 6), t, np.random.default_rng(5), other_rows=partners)
+    mutate_attributes(kids, slice(0, 6), cfg.genome, np.random.default_rng(6))
+    assert [gene_dicts(kids.genome(r, 0)) for r in range(8)] == bred[0]
+    with pytest.raises(ValueError, match="6 rows against 2 other_rows"):
+        crossover(kids, slice(0, 6), t, np.random.default_rng(5), other_rows=[1, 2])
     kids = t.take(parents + [1, 2])
     kids.c_w = np.asfortranarray(kids.c_w)  # whole rows are no view here: the changes are written back
     crossover(kids, slice(0, 6), t.take(partners), np.random.default_rng(5))
@@ -164,15 +184,15 @@ def frequencies_of_crossover(p1, p2, n: int):
             obj_en[k] = obj_en.get(k, 0) + c.enabled
     t = GeneTable.from_genomes([p1, p2], cfg.genome)
     kids = t.take(np.zeros(n, np.int64))
-    crossover(kids, slice(0, n), t.take(np.ones(n, np.int64)), np.random.default_rng(0))
-    tab_w, tab_en = {}, {}
-    for k, c in t.conn_col.items():
-        if not t.c_on[0, c]:
-            assert not kids.c_on[:, c].any()  # only the fitter parent's genes
-            continue
-        assert kids.c_on[:, c].all()
-        tab_w[k] = int((kids.c_w[:, c] == t.c_w[1, c]).sum()) if t.c_on[1, c] else 0
-        tab_en[k] = int(kids.c_en[:, c].sum())
+    crossover(kids, slice(0, n), t, np.random.default_rng(0), other_rows=np.ones(n, np.int64))
+    tab_w = dict.fromkeys(p1.connections, 0)
+    tab_en = dict.fromkeys(p1.connections, 0)
+    for r in range(n):
+        child = kids.genome(r, 0)
+        assert child.connections.keys() == p1.connections.keys()  # only the fitter parent's genes
+        for k, c in child.connections.items():
+            tab_w[k] += c.weight == p2.connections[k].weight if k in p2.connections else 0
+            tab_en[k] += c.enabled
     return obj_w, obj_en, tab_w, tab_en
 
 
@@ -277,12 +297,15 @@ def test_evolved_tables_stay_valid_and_compile_like_their_genomes():
         torch.testing.assert_close(a(x)[p], torch.tensor(ref, dtype=torch.float64), rtol=1e-9, atol=1e-9)
 
 
+def size_fitness(tp):
+    """A deterministic fitness from each genome's size (ties broken by position)."""
+    nodes, conns = tp.sizes()
+    return [(n * 7 + c * 3) % 11 + 0.01 * i for i, (n, c) in enumerate(zip(nodes, conns, strict=True))]
+
+
 def test_checkpoint_resume_equals_uninterrupted(tmp_path):
     cfg = Config.from_ini(PUBLISHED).replace(neat={"pop_size": 30})
-
-    def fit(tp):
-        nodes, conns = tp.sizes()
-        return [(n * 7 + c * 3) % 11 + 0.01 * i for i, (n, c) in enumerate(zip(nodes, conns, strict=True))]
+    fit = size_fitness
 
     a = TablePopulation(cfg, seed=4)
     for _ in range(4):
@@ -298,6 +321,36 @@ def test_checkpoint_resume_equals_uninterrupted(tmp_path):
         assert gene_dicts(a.genome(i)) == gene_dicts(b.genome(i))
     assert a.species.genome_to_species == b.species.genome_to_species
     assert gene_dicts(a.best_genome) == gene_dicts(b.best_genome)
+
+
+DENSE_CHECKPOINT = Path(__file__).parent / "data" / "table_checkpoint_dense_layout.ckpt"
+#: The dense layout (one column per gene key, commit d473bc2) wrote DENSE_CHECKPOINT: the published
+#: config at pop 6, seed 5, after 5 generations of size_fitness. 3 more generations there ended in
+#: generation 8 with this digest of every genome's genes and the species.
+DENSE_DIGEST = "a1aae9501b5193ecf984650d60c9964f0822644ed19dd0482d16b0ce614b5f0e"
+
+
+def population_digest(tp) -> str:
+    h = hashlib.sha256()
+    for g in tp.genomes():
+        nodes = sorted((k, n.bias, n.response, n.activation, n.aggregation, n.time_constant)
+                       for k, n in g.nodes.items())
+        conns = sorted((k, c.weight, c.enabled, c.innovation) for k, c in g.connections.items())
+        h.update(repr((g.key, nodes, conns)).encode())
+    h.update(repr(sorted(tp.species.genome_to_species.items())).encode())
+    return h.hexdigest()
+
+
+def test_dense_layout_checkpoint_resumes_the_same_run():
+    """A checkpoint of the earlier dense layout is packed on load and breeds what the dense engine bred."""
+    tp = TablePopulation.restore(DENSE_CHECKPOINT)
+    t = tp.table
+    assert not hasattr(t, "c_on") and t.c_len.shape == (t.rows,) and tp.generation == 5
+    for r in range(t.rows):
+        assert (np.diff(t.c_rank[r, : t.c_len[r]]) > 0).all()
+    for _ in range(3):
+        tp.tell(size_fitness(tp))
+    assert tp.generation == 8 and population_digest(tp) == DENSE_DIGEST
 
 
 def test_solves_xor():
@@ -321,8 +374,8 @@ def test_solves_xor():
     assert solved >= 2  # neat-python's XOR example solves in ~100 generations
 
 
-def test_structural_mutations_when_columns_are_full():
-    """A new node or connection key when every column is taken grows the arrays mid-mutation."""
+def test_structural_mutations_when_rows_are_full():
+    """A new node or connection gene in a row without a free slot widens the arrays mid-mutation."""
     cfg = make_config()
     genomes = random_genomes(cfg, 3, seed=2)
     t = GeneTable.from_genomes(genomes, cfg.genome)
@@ -333,11 +386,13 @@ def test_structural_mutations_when_columns_are_full():
     rng = np.random.default_rng(3)
     grew = 0
     for _ in range(200):
-        t.compact(spare=0)  # no free column: the next new key must grow the arrays
-        width = t.n_on.shape[1], t.c_on.shape[1]
+        for fields, lens in ((CONN_FIELDS, t.c_len), (NODE_FIELDS, t.n_len)):  # no free slot left
+            for f in fields:
+                setattr(t, f, getattr(t, f)[:, : lens.max()].copy())
+        width = t.n_rank.shape[1], t.c_rank.shape[1]
         key = add_node(t, 0, cfg.genome, tracker, rng)
         add_connection(t, 1, cfg.genome, tracker, rng)
-        grew += (t.n_on.shape[1], t.c_on.shape[1]) != width
+        grew += (t.n_rank.shape[1], t.c_rank.shape[1]) != width
         if key is not None:
             g = t.genome(0, 0)
             assert g.nodes[key].bias == 0.0

@@ -1,4 +1,4 @@
-"""The table engine: a NEAT population as dense gene arrays, bred with numpy (see ``population``)."""
+"""The table engine: a NEAT population as packed gene rows, bred with numpy (see ``population``)."""
 
 from prosky.neat.tables.distance import distances
 from prosky.neat.tables.gene_table import GeneTable

@@ -7,63 +7,82 @@ import numpy as np
 from prosky.neat.sections import GenomeConfig
 from prosky.neat.tables.gene_table import GeneTable
 
-_CHUNK_CELLS = 1 << 22  # pairs x columns per block, bounding the temporaries' memory
+_CHUNK_CELLS = 1 << 22  # pairs x slots per block, bounding the temporaries' memory
+_NODE_DIFF = (("n_bias", True), ("n_resp", True), ("n_tc", True), ("n_act", False), ("n_agg", False))
+_CONN_DIFF = (("c_w", True), ("c_en", False))
 
 
-def _columns(held: np.ndarray) -> slice | np.ndarray:
-    """The columns to read: those ``held`` marks, or all of them (a cheaper slice) when most are."""
-    return np.flatnonzero(held) if 2 * np.count_nonzero(held) < len(held) else slice(0, len(held))
+class _Side:
+    """The genes of ``rows_b`` of one kind ("c" or "n"), gathered once for many ``term`` calls."""
+
+    def __init__(self, t: GeneTable, kind: str, rows_b: np.ndarray,
+                 fields: tuple[tuple[str, bool], ...]) -> None:
+        self.t, self.fields = t, fields
+        self.ranks, self.lens = getattr(t, f"{kind}_rank"), getattr(t, f"{kind}_len")
+        self.n_ranks = t.K if kind == "c" else t.N
+        self.at = np.minimum(self.ranks[rows_b], self.n_ranks)  # [B, slots]: rank, n_ranks if empty
+        self.values = [getattr(t, f)[rows_b] for f, _ in fields]
+        self.nb = self.lens[rows_b]
+
+    def term(self, rows_a: np.ndarray, c_w: float, c_dis: float) -> np.ndarray:
+        """[A, B] (c_w * sum over shared genes of their difference + c_dis * disjoint genes) / larger
+        gene count (0 if both have none). A gene's difference sums |a - b| over the float fields and
+        [a != b] over the others.
+
+        A block of rows_a is spread over every rank ([a, ranks + 1] arrays, the last rank standing for
+        an empty slot), then read at the ranks of rows_b's slots: the cost follows rows_a x rows_b x
+        slots a row, not rows_b x the ranks the table holds.
+        """
+        t, ranks, n_ranks, at, nb = self.t, self.ranks, self.n_ranks, self.at, self.nb
+        na = self.lens[rows_a][:, None]
+        out = np.empty((len(rows_a), len(nb)))
+        step = max(1, _CHUNK_CELLS // max(1, at.size))
+        for s in range(0, len(rows_a), step):
+            a = rows_a[s: s + step]
+            r, j = np.nonzero(np.arange(ranks.shape[1]) < self.lens[a][:, None])
+            spread_at = (r, ranks[a][r, j])
+            on = np.zeros((len(a), n_ranks + 1), bool)
+            on[spread_at] = True
+            both = np.take(on, at, axis=1)  # [a, B, slots]
+            diff = None
+            for (f, is_float), b in zip(self.fields, self.values, strict=True):
+                spread = np.zeros((len(a), n_ranks + 1), b.dtype)
+                spread[spread_at] = getattr(t, f)[a][r, j]
+                mine = np.take(spread, at, axis=1)
+                d = np.abs(mine - b) if is_float else (mine != b)
+                diff = d if diff is None else diff + d
+            shared = both.sum(-1)
+            total = np.where(both, diff, 0.0).sum(-1) * c_w + c_dis * (na[s: s + step] + nb - 2 * shared)
+            size = np.maximum(na[s: s + step], nb)
+            out[s: s + step] = np.where(size > 0, total / np.maximum(size, 1), 0.0)
+        return out
 
 
-def _term(on_a, on_b, diff, na, nb, c_w: float, c_dis: float) -> np.ndarray:
-    """(c_w * sum of matching-gene differences + c_dis * disjoint) / larger gene count, 0 if none.
+class Distances:
+    """Distances from any rows to the fixed ``rows_b`` (their genes gathered once): ``of(rows_a)``."""
 
-    ``na`` [A, 1] and ``nb`` [B] count all of each genome's genes; the cells given may be any columns
-    that hold every gene the pairs share."""
-    both = on_a & on_b
-    disjoint = na + nb - 2 * both.sum(-1)
-    total = np.where(both, diff, 0.0).sum(-1) * c_w + c_dis * disjoint  # absent cells never count
-    size = np.maximum(na, nb)
-    return np.where(size > 0, total / np.maximum(size, 1), 0.0)
+    def __init__(self, t: GeneTable, rows_b: np.ndarray, config: GenomeConfig) -> None:
+        rows_b = np.asarray(rows_b, np.int64)
+        self.n = len(rows_b)
+        self.c_dis = config.compatibility_disjoint_coefficient
+        self.c_w = config.compatibility_weight_coefficient
+        self.sides = (_Side(t, "n", rows_b, _NODE_DIFF), _Side(t, "c", rows_b, _CONN_DIFF))
+
+    def of(self, rows_a: np.ndarray | list[int]) -> np.ndarray:
+        """[len(rows_a), len(rows_b)] neat-python 2.x distances: node term + connection term."""
+        rows_a = np.asarray(rows_a, np.int64)
+        if not len(rows_a) or not self.n:
+            return np.empty((len(rows_a), self.n))
+        nodes, conns = (side.term(rows_a, self.c_w, self.c_dis) for side in self.sides)
+        return nodes + conns
 
 
-def distances(t: GeneTable, rows_a: np.ndarray, rows_b: np.ndarray, config: GenomeConfig,
-              sizes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def distances(t: GeneTable, rows_a: np.ndarray, rows_b: np.ndarray, config: GenomeConfig) -> np.ndarray:
     """[len(rows_a), len(rows_b)] neat-python 2.x distances: node term + connection term.
 
     Node genes differ by |d bias| + |d response| + |d time_constant| + [activation differs] +
     [aggregation differs]; connection genes by |d weight| + [enabled differs]; genes are matched by
-    key, as ``Genome.distance``. Only the columns some genome of ``rows_a`` holds are read for
-    ``rows_b`` (a shared gene lies in one of them), so pass the few genomes (species
-    representatives) as ``rows_a``: the cost follows their genes, not the table's width. ``sizes``:
-    ``t.gene_counts()``, when the caller computes distances on the same table many times.
+    key, as ``Genome.distance``. Pass the few genomes (species representatives) as ``rows_a``: each
+    slot of ``rows_b`` is looked up in them. (``Distances`` keeps rows_b's genes for more calls.)
     """
-    rows_a, rows_b = np.asarray(rows_a, np.int64), np.asarray(rows_b, np.int64)
-    c_dis, c_w = config.compatibility_disjoint_coefficient, config.compatibility_weight_coefficient
-    out = np.empty((len(rows_a), len(rows_b)))
-    if not len(rows_a) or not len(rows_b):
-        return out
-    cc = _columns(t.c_on[rows_a, : t.K].any(0))
-    nc = _columns(t.n_on[rows_a, : t.N].any(0))
-    n_nodes, n_conns = t.gene_counts() if sizes is None else sizes  # every gene counts towards a size
-
-    def cells(rows: np.ndarray, fields: tuple[str, ...], cols: slice | np.ndarray) -> list[np.ndarray]:
-        block = (rows, cols) if isinstance(cols, slice) else np.ix_(rows, cols)
-        return [getattr(t, f)[block] for f in fields]
-
-    node_f, conn_f = ("n_on", "n_bias", "n_resp", "n_tc", "n_act", "n_agg"), ("c_on", "c_w", "c_en")
-    an, ac = cells(rows_a, node_f, nc), cells(rows_a, conn_f, cc)
-    bn, bc = cells(rows_b, node_f, nc), cells(rows_b, conn_f, cc)
-    nb_n, nb_c = n_nodes[rows_b], n_conns[rows_b]
-    step = max(1, _CHUNK_CELLS // max(1, len(rows_b) * (bn[0].shape[1] + bc[0].shape[1])))
-    for s in range(0, len(rows_a), step):
-        a = slice(s, s + step)
-        na_n, na_c = n_nodes[rows_a[a], None], n_conns[rows_a[a], None]
-        A = [x[a, None] for x in an]
-        node_diff = (np.abs(A[1] - bn[1]) + np.abs(A[2] - bn[2]) + np.abs(A[3] - bn[3])
-                     + (A[4] != bn[4]) + (A[5] != bn[5]))
-        C = [x[a, None] for x in ac]
-        conn_diff = np.abs(C[1] - bc[1]) + (C[2] != bc[2])
-        out[a] = (_term(A[0], bn[0], node_diff, na_n, nb_n, c_w, c_dis)
-                  + _term(C[0], bc[0], conn_diff, na_c, nb_c, c_w, c_dis))
-    return out
+    return Distances(t, rows_b, config).of(rows_a)

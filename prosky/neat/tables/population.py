@@ -36,7 +36,7 @@ from prosky.neat.reproduction import species_spawns
 from prosky.neat.species import SpeciesSet
 from prosky.neat.stagnation import Stagnation
 from prosky.neat.stats import mean, stdev
-from prosky.neat.tables.gene_table import GeneTable
+from prosky.neat.tables.gene_table import EMPTY, GeneTable, node_index
 from prosky.neat.tables.speciation import speciate
 from prosky.neat.tables.variation import crossover, mutate_attributes, mutate_structure
 
@@ -69,9 +69,10 @@ class GenomeRows:
         """(enabled connections per genome [P], source [E], target [E], weight [E]), genome-major:
         what ``plan_population`` reads."""
         t, P = self.table, len(self.keys)
-        live = t.c_on[:P, : t.K] & t.c_en[:P, : t.K]
-        r, c = np.nonzero(live)
-        return np.bincount(r, minlength=P), t.conn_in[c], t.conn_out[c], t.c_w[r, c]
+        live = t.conn_held()[:P] & t.c_en[:P]
+        r, j = np.nonzero(live)
+        ranks = t.c_rank[r, j]
+        return np.bincount(r, minlength=P), t.conn_in[ranks], t.conn_out[ranks], t.c_w[r, j]
 
     def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
         """(found, bias, response, activation id, aggregation id) of node ``keys[i]`` of genome ``p[i]``
@@ -79,19 +80,20 @@ class GenomeRows:
         t = self.table
         node_keys = t.node_key[: t.N]
         order = np.argsort(node_keys, kind="stable")
-        pos = np.minimum(np.searchsorted(node_keys[order], keys), max(t.N - 1, 0))
-        cols = np.where(node_keys[order[pos]] == keys, order[pos], -1) if t.N else np.full(len(keys), -1)
-        safe = np.maximum(cols, 0)
-        found = (cols >= 0) & t.n_on[p, safe]
-        act = np.array([act_id.get(n, -1) for n in t.act_names], np.int64)[t.n_act[p, safe]]
-        agg = np.array([agg_id.get(n, -1) for n in t.agg_names], np.int64)[t.n_agg[p, safe]]
-        return found, t.n_bias[p, safe], t.n_resp[p, safe], act, agg
+        at = np.minimum(np.searchsorted(node_keys[order], keys), max(t.N - 1, 0))
+        rank = np.where(node_keys[order[at]] == keys, order[at], -1) if t.N else np.full(len(keys), -1)
+        distinct, slot = np.unique(p, return_inverse=True)
+        at = node_index(t, distinct).cells(slot, np.where(rank >= 0, rank, EMPTY))
+        found, at = at >= 0, np.maximum(at, 0)
+        act = np.array([act_id.get(n, -1) for n in t.act_names], np.int64)[t.n_act.reshape(-1)[at]]
+        agg = np.array([agg_id.get(n, -1) for n in t.agg_names], np.int64)[t.n_agg.reshape(-1)[at]]
+        return found, t.n_bias.reshape(-1)[at], t.n_resp.reshape(-1)[at], act, agg
 
     def node_names(self, p: int, key: int) -> tuple[str, str]:
         """(activation, aggregation) of node ``key`` of genome ``p``."""
         t = self.table
-        c = t.node_col[key]
-        return t.act_names[t.n_act[p, c]], t.agg_names[t.n_agg[p, c]]
+        j = t.node_pos(p, t.node_rank[key])
+        return t.act_names[t.n_act[p, j]], t.agg_names[t.n_agg[p, j]]
 
 
 class RowsStack:
@@ -278,13 +280,13 @@ class TablePopulation(AskTellLoop):
         old_table = self.table
         # children first (a slice of whole rows, bred in place), then the elites and representatives
         t = old_table.take(fitter + [m.row for m in elites] + [self.reps[sid] for sid in sids])
-        crossover(t, slice(0, C), old_table.take(other), rng)  # children appear in fitter/other order
+        crossover(t, slice(0, C), old_table, rng, other)  # children appear in fitter/other order
         mutate_structure(t, range(C), cfg.genome, self.innovation, rng)
         mutate_attributes(t, slice(0, C), cfg.genome, rng)
         # rows in the object engine's order (per species: elites, then children), representatives last;
-        # the columns no row holds any more are dropped in the same pass
+        # the keys no row holds any more are dropped in the same pass
         rows = [C + i if kind == 0 else i for kind, i in order] + list(range(C + E, C + E + len(sids)))
-        self.table = t.take(rows, *t.live_columns())
+        self.table = t.take(rows, compact=True)
         child_keys = self._new_keys(C)
         self.keys = np.array([elites[i].key if kind == 0 else child_keys[i] for kind, i in order], np.int64)
         self.members = [Member(int(k), r) for r, k in enumerate(self.keys)]

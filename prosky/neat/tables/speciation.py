@@ -9,7 +9,7 @@ import numpy as np
 
 from prosky.neat.config import Config
 from prosky.neat.species import SpeciesSet
-from prosky.neat.tables.distance import distances
+from prosky.neat.tables.distance import Distances
 from prosky.neat.tables.gene_table import GeneTable
 
 
@@ -26,16 +26,16 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
     distances computed).
     """
     gc = config.genome
-    sizes = t.gene_counts()
     threshold = config.species_set.compatibility_threshold
     P = len(keys)
     order = np.argsort(keys, kind="stable")  # rows in ascending genome key
+    to_all = Distances(t, order, gc)  # every genome's genes, gathered once for all the distances below
     free = np.ones(P, bool)
     new_reps: dict[int, int] = {}
     seen: list[np.ndarray] = []
     old = sorted(species_set.species)
     if old:
-        d_old = distances(t, [reps[sid] for sid in old], order, gc, sizes)  # columns in key order
+        d_old = to_all.of([reps[sid] for sid in old])  # columns in key order
         seen.append(d_old.ravel())
         for j, sid in enumerate(old):
             if not free.any():
@@ -43,10 +43,11 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
             k = int(np.argmin(np.where(free[order], d_old[j], np.inf)))
             new_reps[sid] = int(order[k])
             free[order[k]] = False
-    rest = order[free[order]]  # unassigned rows, ascending key
+    rest_cols = np.flatnonzero(free[order])
+    rest = order[rest_cols]  # unassigned rows, ascending key
     sids = list(new_reps)
     groups: dict[int, list[int]] = {sid: [row] for sid, row in new_reps.items()}
-    d = distances(t, list(new_reps.values()), rest, gc, sizes) if sids else np.zeros((0, len(rest)))
+    d = to_all.of(list(new_reps.values()))[:, rest_cols] if sids else np.zeros((0, len(rest)))
     pos = 0
     while pos < len(rest):
         near = np.where(d < threshold, d, np.inf)  # first closest species under the threshold
@@ -62,7 +63,7 @@ def speciate(t: GeneTable, keys: np.ndarray, members: Sequence[Any], reps: dict[
         new_reps[sid] = int(rest[end])
         groups[sid] = [int(rest[end])]
         sids.append(sid)
-        d = np.vstack([d, distances(t, [rest[end]], rest, gc, sizes)])
+        d = np.vstack([d, to_all.of([rest[end]])[:, rest_cols]])
         pos = end + 1
     seen.append(d.ravel())
     key = keys.tolist()

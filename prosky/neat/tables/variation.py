@@ -16,7 +16,14 @@ from prosky.neat.genes import BoolAttr, FloatAttr, StringAttr
 from prosky.neat.graphs import creates_cycle
 from prosky.neat.innovation import InnovationTracker
 from prosky.neat.sections import GenomeConfig
-from prosky.neat.tables.gene_table import CONN_FIELDS, NODE_FIELDS, GeneTable, RowNodes
+from prosky.neat.tables.gene_table import (
+    CONN_FIELDS,
+    NODE_FIELDS,
+    GeneTable,
+    RowNodes,
+    conn_index,
+    node_index,
+)
 
 FLOAT_NODE_ATTRS = (("bias", "n_bias"), ("response", "n_resp"), ("time_constant", "n_tc"))
 CHOICE_NODE_ATTRS = (("activation", "n_act"), ("aggregation", "n_agg"))
@@ -98,102 +105,127 @@ def _rows(t: GeneTable, rows: slice | np.ndarray) -> slice | np.ndarray:
     return np.asarray(rows, np.int64)
 
 
-def _flat(t: GeneTable, field: str, rows: slice | np.ndarray, width: int) -> np.ndarray:
-    """``field`` over a block of cells, flat in row-major order: for a slice, a view of its whole rows
-    (every column, spare ones included); for row indices, a copy of the first ``width`` columns."""
-    arr = getattr(t, field)
-    return arr[rows].reshape(-1) if isinstance(rows, slice) else arr[rows, :width].reshape(-1)
+def _flat(t: GeneTable, field: str, rows: slice | np.ndarray) -> np.ndarray:
+    """``field`` over the slots of ``rows``, flat in row-major order: for a slice, a view of its whole
+    rows (of a C-contiguous array); for row indices, a copy."""
+    return getattr(t, field)[rows].reshape(-1)
 
 
-def _cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells: np.ndarray) -> np.ndarray:
-    """The values of ``field`` at ``cells``: flat indices into the block of ``_flat``."""
-    return _flat(t, field, rows, width)[cells]
+def _held(lens: np.ndarray, width: int, rows: slice | np.ndarray) -> np.ndarray:
+    """The flat indices (into ``_flat``'s block) of the slots of ``rows`` that hold a gene, in row-major
+    order: each row's genes in rank order."""
+    return np.flatnonzero(np.arange(width) < lens[rows][:, None])
 
 
-def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, width: int, cells: np.ndarray,
+def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, cells: np.ndarray,
                   change: Callable[[np.ndarray], np.ndarray]) -> None:
-    """Replace the values of ``field`` at ``cells`` (as in ``_cells``) by ``change(values)``: in place
-    for a slice of rows (of a C-contiguous array), else through one copy of the block."""
+    """Replace the values of ``field`` at ``cells`` (flat indices into ``_flat``'s block) by
+    ``change(values)``: in place for a slice of rows of a C-contiguous array, else through one copy of
+    the block."""
     arr = getattr(t, field)
-    flat = _flat(t, field, rows, width)
+    flat = _flat(t, field, rows)
     flat[cells] = change(flat[cells])
-    if not isinstance(rows, slice):
-        arr[rows, :width] = flat.reshape(len(rows), width)
-    elif not np.may_share_memory(flat, arr):  # the whole-row block was not a view: write it back
-        arr[rows] = flat.reshape(arr[rows].shape)
+    if not isinstance(rows, slice) or not np.may_share_memory(flat, arr):  # a copy: write it back
+        arr[rows] = flat.reshape(-1, arr.shape[1])
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
-def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.random.Generator) -> None:
-    """Cross rows ``rows`` of ``t`` (the fitter parents' copies; a slice or row indices) with
-    ``other``'s rows (aligned with them), in place.
+def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.random.Generator,
+              other_rows: np.ndarray | None = None) -> None:
+    """Cross rows ``rows`` of ``t`` (the fitter parents' copies; a slice or row indices) with rows
+    ``other_rows`` of ``other`` (aligned with them; by default ``other``'s first rows), in place.
 
     ``configure_crossover``'s rules: a child has exactly the fitter parent's genes. Connection
     genes with the same key and innovation in both parents take each attribute from either with
     p = 1/2, and end disabled with p = 0.75 if either parent's copy is disabled; node genes both
-    parents have mix attributes 50/50. ``other`` must have ``t``'s columns (both made by ``take``
-    of one table); the same genome as both parents gives a copy. Only the genes both parents hold are
-    read and drawn for.
+    parents have mix attributes 50/50. ``other`` must rank keys as ``t`` does (both made by ``take``
+    of one table, or ``t`` by ``take`` of ``other``, before new keys); the same genome as both
+    parents gives a copy. Only the genes both parents hold are read and drawn for.
     """
     rows = _rows(t, rows)
-    same_width = (t.c_on.shape[1], t.n_on.shape[1]) == (other.c_on.shape[1], other.n_on.shape[1])
-    if isinstance(rows, slice) and same_width:  # whole rows on both sides: views, updated in place
-        every, K, N = slice(0, other.rows), t.c_on.shape[1], t.n_on.shape[1]
-    else:
-        rows = np.arange(t.rows)[rows]
-        every, K, N = np.arange(other.rows), t.K, t.N
-    same_innovation = _flat(t, "c_innov", rows, K) == _flat(other, "c_innov", every, K)
-    both = _flat(t, "c_on", rows, K) & _flat(other, "c_on", every, K)
-    match = np.flatnonzero(both & same_innovation)  # flat cells of the rows x K block
-    u = rng.random((3, len(match)))
-    their_w, their_en = _cells(other, "c_w", every, K, match), _cells(other, "c_en", every, K, match)
-    _update_cells(t, "c_w", rows, K, match, lambda w: np.where(u[0] <= 0.5, their_w, w))
+    n = len(range(t.rows)[rows]) if isinstance(rows, slice) else len(rows)
+    theirs = np.arange(n) if other_rows is None else np.asarray(other_rows, np.int64)
+    if len(theirs) != n:
+        raise ValueError(f"crossover: {n} rows against {len(theirs)} other_rows")
+    distinct, slot = np.unique(theirs, return_inverse=True)
+    cells, at = _matches(t, rows, other, distinct, slot, "c")
+    u = rng.random((3, len(cells)))
+    their_w, their_en = other.c_w.reshape(-1)[at], other.c_en.reshape(-1)[at]
+    _update_cells(t, "c_w", rows, cells, lambda w: np.where(u[0] <= 0.5, their_w, w))
 
     def cross_enabled(en: np.ndarray) -> np.ndarray:
         pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= 0.75)
         return np.where(en & their_en, en, pick)
 
-    _update_cells(t, "c_en", rows, K, match, cross_enabled)
-    nmatch = np.flatnonzero(_flat(t, "n_on", rows, N) & _flat(other, "n_on", every, N))
-    un = rng.random((5, len(nmatch)))
+    _update_cells(t, "c_en", rows, cells, cross_enabled)
+    cells, at = _matches(t, rows, other, distinct, slot, "n")
+    un = rng.random((5, len(cells)))
     for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
-        theirs, take = _cells(other, f, every, N, nmatch), un[i] <= 0.5
-        _update_cells(t, f, rows, N, nmatch, lambda mine, k=take, o=theirs: np.where(k, o, mine))
+        mixed, take = getattr(other, f).reshape(-1)[at], un[i] <= 0.5
+        _update_cells(t, f, rows, cells, lambda mine, k=take, o=mixed: np.where(k, o, mine))
+
+
+def _matches(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, distinct: np.ndarray,
+             slot: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """(flat cells of ``rows``' block, the other parent's flat cell) of the genes both parents hold, in
+    row-major order; ``kind`` "c" (connections, which must also have the same innovation) or "n"
+    (nodes). The other parent of row i is ``distinct[slot[i]]``."""
+    block = getattr(t, f"{kind}_rank")[rows]  # [rows, slots], EMPTY past each row's genes
+    index = conn_index(other, distinct) if kind == "c" else node_index(other, distinct)
+    at = index.cells(slot[:, None], block)
+    ok = at >= 0
+    if kind == "c":  # (a missing gene's -1 reads the last cell; ``ok`` is False there anyway)
+        ok &= other.c_innov.reshape(-1)[at] == t.c_innov[rows]
+    cells = np.flatnonzero(ok)
+    return cells, at.reshape(-1)[cells]
 
 
 # ---- attribute mutation of whole rows ------------------------------------------------------------------
 def mutate_attributes(t: GeneTable, rows: slice | np.ndarray, config: GenomeConfig,
                       rng: np.random.Generator) -> None:
-    """Every gene of rows ``rows``: weight and enabled, then the node attributes (only cells that hold a
-    gene are drawn for, so the cost follows the number of genes, not rows x columns)."""
+    """Every gene of rows ``rows``: weight and enabled, then the node attributes (only slots that hold a
+    gene are drawn for, in row-major order)."""
     a = config.attrs
     rows = _rows(t, rows)
-    held = np.flatnonzero(_flat(t, "c_on", rows, t.K))
-    _update_cells(t, "c_w", rows, t.K, held, lambda v: mutate_float(v, a["weight"], rng))
-    _update_cells(t, "c_en", rows, t.K, held, lambda v: mutate_bool(v, a["enabled"], rng))
-    held = np.flatnonzero(_flat(t, "n_on", rows, t.N))
+    held = _held(t.c_len, t.c_rank.shape[1], rows)
+    _update_cells(t, "c_w", rows, held, lambda v: mutate_float(v, a["weight"], rng))
+    _update_cells(t, "c_en", rows, held, lambda v: mutate_bool(v, a["enabled"], rng))
+    held = _held(t.n_len, t.n_rank.shape[1], rows)
     for attrs, mutate in ((FLOAT_NODE_ATTRS, mutate_float), (CHOICE_NODE_ATTRS, mutate_choice)):
         for name, field in attrs:
-            _update_cells(t, field, rows, t.N, held, lambda v, m=mutate, r=a[name]: m(v, r, rng))
+            _update_cells(t, field, rows, held, lambda v, m=mutate, r=a[name]: m(v, r, rng))
 
 
 # ---- structural mutations, one row at a time ------------------------------------------------------------
+def _row_conns(t: GeneTable, row: int) -> np.ndarray:
+    """The connection ranks of ``row``, in order."""
+    return t.c_rank[row, : t.c_len[row]]
+
+
+def _row_nodes(t: GeneTable, row: int) -> list[int]:
+    """The node keys of ``row``, in rank order."""
+    return t.node_key[t.n_rank[row, : t.n_len[row]]].tolist()
+
+
 def _new_node(t: GeneTable, row: int, key: int, config: GenomeConfig, rng: np.random.Generator) -> int:
-    """Give ``row`` a freshly initialised gene for node ``key``; returns its column."""
-    c = t.node_column(key)
+    """Give ``row`` (which lacks it) a freshly initialised gene for node ``key``; returns its position."""
+    j = t.insert_node(row, t.node_key_rank(key))
     a = config.attrs
-    t.n_on[row, c] = True
     for name, field in FLOAT_NODE_ATTRS:
-        getattr(t, field)[row, c] = float_init(a[name], rng)
+        getattr(t, field)[row, j] = float_init(a[name], rng)
     for name, field in CHOICE_NODE_ATTRS:
-        getattr(t, field)[row, c] = choice_init(a[name], rng)
-    return c
+        getattr(t, field)[row, j] = choice_init(a[name], rng)
+    return j
 
 
 def _set_connection(t: GeneTable, row: int, key: tuple[int, int], weight: float, enabled: bool,
                     innovation: int) -> None:
-    c = t.conn_column(key)
-    t.c_on[row, c], t.c_w[row, c], t.c_en[row, c], t.c_innov[row, c] = True, weight, enabled, innovation
+    known = key in t.conn_rank  # a new key is in no row yet
+    rank = t.conn_key_rank(key)
+    j = t.conn_pos(row, rank) if known else -1
+    if j < 0:
+        j = t.insert_conn(row, rank)
+    t.c_w[row, j], t.c_en[row, j], t.c_innov[row, j] = weight, enabled, innovation
 
 
 def _outputs(config: GenomeConfig) -> frozenset[int]:
@@ -212,25 +244,26 @@ def _creates_cycle(t: GeneTable, row: int, key: tuple[int, int], config: GenomeC
         return True
     if i < 0:  # an input (keys -1..-n): nothing reaches it
         return False
-    K = t.K
-    cols = np.flatnonzero(t.c_on[row, :K] & (t.conn_in[:K] >= 0))  # connections leaving a node gene
-    return creates_cycle(zip(t.conn_in[cols].tolist(), t.conn_out[cols].tolist(), strict=True), key)
+    ranks = _row_conns(t, row)
+    ranks = ranks[t.conn_in[ranks] >= 0]  # connections leaving a node gene
+    return creates_cycle(zip(t.conn_in[ranks].tolist(), t.conn_out[ranks].tolist(), strict=True), key)
 
 
 def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTracker,
              rng: np.random.Generator) -> int | None:
     """``mutate_add_node``: split a random connection (enabled or not); the new node starts at bias 0."""
-    cols = np.flatnonzero(t.c_on[row, : t.K])
-    if not len(cols):
+    n = int(t.c_len[row])
+    if not n:
         if config.surer:
             add_connection(t, row, config, tracker, rng)
         return None
-    c = int(cols[rng.integers(len(cols))])
-    i, o, w = int(t.conn_in[c]), int(t.conn_out[c]), float(t.c_w[row, c])
+    j = int(rng.integers(n))
+    rank = t.c_rank[row, j]
+    i, o, w = int(t.conn_in[rank]), int(t.conn_out[rank]), float(t.c_w[row, j])
     key = tracker.split_node_key((i, o), RowNodes(t, row))
-    node = _new_node(t, row, key, config, rng)  # may grow the arrays: index them only afterwards
+    node = _new_node(t, row, key, config, rng)
     t.n_bias[row, node] = 0.0
-    t.c_en[row, c] = False
+    t.c_en[row, j] = False
     _set_connection(t, row, (i, key), 1.0, True, tracker.get_innovation_number(i, key, "add_node_in"))
     _set_connection(t, row, (key, o), w, True, tracker.get_innovation_number(key, o, "add_node_out"))
     return key
@@ -239,7 +272,7 @@ def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTr
 def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTracker,
                    rng: np.random.Generator) -> tuple[int, int] | None:
     """``mutate_add_connection``: one random (source, target) try, rejected as the object engine does."""
-    nodes = t.node_key[np.flatnonzero(t.n_on[row, : t.N])].tolist()
+    nodes = _row_nodes(t, row)
     if not nodes:
         return None
     out_node = nodes[int(rng.integers(len(nodes)))]
@@ -249,10 +282,11 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
     j = int(rng.integers(n_in + len(hidden)))
     in_node = config.input_key_tuple[j] if j < n_in else hidden[j - n_in]
     key = (in_node, out_node)
-    c = t.conn_col.get(key)
-    if c is not None and t.c_on[row, c]:
+    rank = t.conn_rank.get(key)
+    pos = -1 if rank is None else t.conn_pos(row, rank)
+    if pos >= 0:
         if config.surer:
-            t.c_en[row, c] = True
+            t.c_en[row, pos] = True
         return None
     if in_node in outputs and out_node in outputs:
         return None
@@ -267,24 +301,25 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
 def delete_node(t: GeneTable, row: int, config: GenomeConfig, rng: np.random.Generator) -> int | None:
     """``mutate_delete_node``: a random hidden node and every connection touching it."""
     outputs = _outputs(config)
-    hidden = [k for k in t.node_key[np.flatnonzero(t.n_on[row, : t.N])].tolist() if k not in outputs]
+    hidden = [k for k in _row_nodes(t, row) if k not in outputs]
     if not hidden:
         return None
     key = hidden[int(rng.integers(len(hidden)))]
-    K = t.K
-    t.c_on[row, :K] &= (t.conn_in[:K] != key) & (t.conn_out[:K] != key)
-    t.n_on[row, t.node_col[key]] = False
+    ranks = _row_conns(t, row)
+    t.keep_conns(row, (t.conn_in[ranks] != key) & (t.conn_out[ranks] != key))
+    t.remove_node(row, t.node_pos(row, t.node_rank[key]))
     return key
 
 
 def delete_connection(t: GeneTable, row: int, rng: np.random.Generator) -> tuple[int, int] | None:
     """``mutate_delete_connection``: a random connection gene, enabled or not."""
-    cols = np.flatnonzero(t.c_on[row, : t.K])
-    if not len(cols):
+    n = int(t.c_len[row])
+    if not n:
         return None
-    c = int(cols[rng.integers(len(cols))])
-    t.c_on[row, c] = False
-    return int(t.conn_in[c]), int(t.conn_out[c])
+    j = int(rng.integers(n))
+    rank = t.c_rank[row, j]
+    t.remove_conn(row, j)
+    return int(t.conn_in[rank]), int(t.conn_out[rank])
 
 
 def mutate_structure(t: GeneTable, rows: Sequence[int], config: GenomeConfig, tracker: InnovationTracker,
