@@ -7,7 +7,7 @@ import numpy as np
 from prosky.neat.sections import GenomeConfig
 from prosky.neat.tables.gene_table import GeneTable
 
-_CHUNK_CELLS = 1 << 22  # pairs x slots per block, bounding the temporaries' memory
+_CHUNK_CELLS = 1 << 16  # pairs x ranks per block: temporaries of 512 KB, which stay in cache
 _NODE_DIFF = (("n_bias", True), ("n_resp", True), ("n_tc", True), ("n_act", False), ("n_agg", False))
 _CONN_DIFF = (("c_w", True), ("c_en", False))
 
@@ -23,36 +23,67 @@ class _Side:
         self.at = np.minimum(self.ranks[rows_b], self.n_ranks)  # [B, slots]: rank, n_ranks if empty
         self.values = [getattr(t, f)[rows_b] for f, _ in fields]
         self.nb = self.lens[rows_b]
+        self._every: list[np.ndarray] | None = None  # rows_b spread over every rank, once asked
+        self.position = np.full(t.rows, -1)  # table row -> its place in rows_b
+        self.position[rows_b] = np.arange(len(rows_b))
+
+    def _spread(self, at: np.ndarray, values: list[np.ndarray], cols: np.ndarray) -> list[np.ndarray]:
+        """[held] + [each field] of the rows whose slots hold ranks ``at``, as [rows, len(cols)] arrays
+        over the ranks ``cols`` (0 / False where a row lacks the rank)."""
+        n = len(at) * len(cols)
+        if len(cols) == self.n_ranks:  # every rank: its own column
+            c, absent = at, at == self.n_ranks
+        else:
+            col_of = np.full(self.n_ranks + 1, -1)
+            col_of[cols] = np.arange(len(cols))
+            c = col_of[at]
+            absent = c < 0
+        flat = np.where(absent, n, np.arange(len(at))[:, None] * len(cols) + c).reshape(-1)  # n: dropped
+        out = []
+        for v in [np.ones(at.shape, bool)] + values:
+            spread = np.zeros(n + 1, v.dtype)
+            spread[flat] = v.reshape(-1)
+            out.append(spread[:n].reshape(len(at), len(cols)))
+        return out
 
     def term(self, rows_a: np.ndarray, c_w: float, c_dis: float) -> np.ndarray:
         """[A, B] (c_w * sum over shared genes of their difference + c_dis * disjoint genes) / larger
         gene count (0 if both have none). A gene's difference sums |a - b| over the float fields and
         [a != b] over the others.
 
-        A block of rows_a is spread over every rank ([a, ranks + 1] arrays, the last rank standing for
-        an empty slot), then read at the ranks of rows_b's slots: the cost follows rows_a x rows_b x
-        slots a row, not rows_b x the ranks the table holds.
+        Both sides are spread over the ranks some row of rows_a holds (all ranks when that is most of
+        them): the cost follows (rows_a x rows_b) x those ranks, as a dense table's columns would, but
+        rows_b's genes of other ranks are never read.
         """
-        t, ranks, n_ranks, at, nb = self.t, self.ranks, self.n_ranks, self.at, self.nb
-        na = self.lens[rows_a][:, None]
+        at_a = np.minimum(self.ranks[rows_a], self.n_ranks)
+        held = np.zeros(self.n_ranks + 1, bool)
+        held[at_a] = True
+        held = held[: self.n_ranks]
+        if 2 * np.count_nonzero(held) < len(held):
+            cols = np.flatnonzero(held)
+            b_side = self._spread(self.at, self.values, cols)
+        else:  # every rank: rows_b's spread is the same for every rows_a, so it is kept
+            cols = np.arange(len(held))
+            if self._every is None:
+                self._every = self._spread(self.at, self.values, cols)
+            b_side = self._every
+        inside = self.position[rows_a]
+        if b_side is self._every and (inside >= 0).all():  # rows of rows_b: already spread
+            a_side = [x[inside] for x in b_side]
+        else:
+            a_side = self._spread(at_a, [getattr(self.t, f)[rows_a] for f, _ in self.fields], cols)
+        na, nb = self.lens[rows_a][:, None], self.nb
         out = np.empty((len(rows_a), len(nb)))
-        step = max(1, _CHUNK_CELLS // max(1, at.size))
+        step = max(1, _CHUNK_CELLS // max(1, len(nb) * len(cols)))
         for s in range(0, len(rows_a), step):
-            a = rows_a[s: s + step]
-            r, j = np.nonzero(np.arange(ranks.shape[1]) < self.lens[a][:, None])
-            spread_at = (r, ranks[a][r, j])
-            on = np.zeros((len(a), n_ranks + 1), bool)
-            on[spread_at] = True
-            both = np.take(on, at, axis=1)  # [a, B, slots]
+            a = [x[s: s + step, None] for x in a_side]
             diff = None
-            for (f, is_float), b in zip(self.fields, self.values, strict=True):
-                spread = np.zeros((len(a), n_ranks + 1), b.dtype)
-                spread[spread_at] = getattr(t, f)[a][r, j]
-                mine = np.take(spread, at, axis=1)
-                d = np.abs(mine - b) if is_float else (mine != b)
+            for (_, is_float), mine, theirs in zip(self.fields, a[1:], b_side[1:], strict=True):
+                d = np.abs(mine - theirs) if is_float else (mine != theirs)
                 diff = d if diff is None else diff + d
-            shared = both.sum(-1)
-            total = np.where(both, diff, 0.0).sum(-1) * c_w + c_dis * (na[s: s + step] + nb - 2 * shared)
+            both = a[0] & b_side[0]
+            disjoint = na[s: s + step] + nb - 2 * both.sum(-1)
+            total = np.where(both, diff, 0.0).sum(-1) * c_w + c_dis * disjoint  # absent cells never count
             size = np.maximum(na[s: s + step], nb)
             out[s: s + step] = np.where(size > 0, total / np.maximum(size, 1), 0.0)
         return out

@@ -258,16 +258,19 @@ class GeneTable:
         """Row ``row`` as an object-engine ``Genome`` (genes in rank order)."""
         g = Genome(key)
         g.fitness = fitness
-        for j in range(int(self.n_len[row])):
-            k = int(self.node_key[self.n_rank[row, j]])
-            g.nodes[k] = NodeGene(k, float(self.n_bias[row, j]), float(self.n_resp[row, j]),
-                                  self.act_names[self.n_act[row, j]], self.agg_names[self.n_agg[row, j]],
-                                  float(self.n_tc[row, j]))
-        for j in range(int(self.c_len[row])):
-            rank = self.c_rank[row, j]
-            k = (int(self.conn_in[rank]), int(self.conn_out[rank]))
-            g.connections[k] = ConnectionGene(k, float(self.c_w[row, j]), bool(self.c_en[row, j]),
-                                              int(self.c_innov[row, j]))
+        n = int(self.n_len[row])
+        acts, aggs = self.act_names, self.agg_names
+        for k, bias, resp, act, agg, tc in zip(
+                self.node_key[self.n_rank[row, :n]].tolist(), self.n_bias[row, :n].tolist(),
+                self.n_resp[row, :n].tolist(), self.n_act[row, :n].tolist(), self.n_agg[row, :n].tolist(),
+                self.n_tc[row, :n].tolist(), strict=True):
+            g.nodes[k] = NodeGene(k, bias, resp, acts[act], aggs[agg], tc)
+        n = int(self.c_len[row])
+        ranks = self.c_rank[row, :n]
+        for i, o, w, en, innovation in zip(self.conn_in[ranks].tolist(), self.conn_out[ranks].tolist(),
+                                           self.c_w[row, :n].tolist(), self.c_en[row, :n].tolist(),
+                                           self.c_innov[row, :n].tolist(), strict=True):
+            g.connections[(i, o)] = ConnectionGene((i, o), w, en, innovation)
         return g
 
     def has_node(self, row: int, key: int) -> bool:
