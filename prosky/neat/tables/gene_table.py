@@ -216,7 +216,7 @@ class GeneTable:
         t.c_len, t.n_len = self.c_len[rows], self.n_len[rows]
         for fields, lens in ((CONN_FIELDS, t.c_len), (NODE_FIELDS, t.n_len)):
             need, have = int(lens.max(initial=0)) + spare, getattr(self, fields[0]).shape[1]
-            width = have if need <= have <= 2 * need else need + need // 4  # keep the width, or resize
+            width = have if need <= have <= need + 2 * spare else need + spare  # keep it, or resize
             for f in fields:
                 a = getattr(self, f)
                 if width == have:

@@ -70,9 +70,9 @@ class GenomeRows:
         what ``plan_population`` reads."""
         t, P = self.table, len(self.keys)
         live = t.conn_held()[:P] & t.c_en[:P]
-        r, j = np.nonzero(live)
-        ranks = t.c_rank[r, j]
-        return np.bincount(r, minlength=P), t.conn_in[ranks], t.conn_out[ranks], t.c_w[r, j]
+        cells = np.flatnonzero(live)  # of the first P rows, so also of the whole arrays
+        ranks = t.c_rank.reshape(-1)[cells]
+        return live.sum(1), t.conn_in[ranks], t.conn_out[ranks], t.c_w.reshape(-1)[cells]
 
     def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
         """(found, bias, response, activation id, aggregation id) of node ``keys[i]`` of genome ``p[i]``
