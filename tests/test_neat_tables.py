@@ -438,3 +438,47 @@ def test_ask_rows_iterate_as_genomes_and_run_works():
     assert len(elites) >= cfg.reproduction.elitism
     assert [m.key for m in tp.members[: len(elites)]] == [m.key for m in elites]  # one species: elites first
     assert tp.best_genome is not tp.genome(0)
+
+
+def test_rank_index_binary_search_equals_the_map(monkeypatch):
+    """Past ``_MAP_CELLS`` a ``RankIndex`` binary-searches instead of building a map: the same cells,
+    absent ranks and empty slots included, and so the same children."""
+    import prosky.neat.tables.gene_table as gene_table
+
+    cfg = make_config()
+    t = GeneTable.from_genomes(random_genomes(cfg, 12, seed=13), cfg.genome)
+    rows = np.array([7, 2, 2, 11, 0])
+    rng = np.random.default_rng(0)
+    slot = rng.integers(len(rows), size=(40, 1))
+    ranks = np.concatenate([rng.integers(t.K, size=(40, 30)), np.full((40, 2), EMPTY)], axis=1)
+    by_map = gene_table.conn_index(t, rows)
+    assert by_map.map is not None
+    expected = by_map.cells(slot, ranks)
+    assert (expected >= 0).any() and (expected < 0).any()
+    held = expected[expected >= 0]
+    assert (t.c_rank.reshape(-1)[held] == ranks[expected >= 0]).all()  # a cell holds the rank asked
+    bred = []
+    for cells in (None, 0):
+        if cells is not None:
+            monkeypatch.setattr(gene_table, "_MAP_CELLS", cells)
+            by_search = gene_table.conn_index(t, rows)
+            assert by_search.map is None
+            np.testing.assert_array_equal(by_search.cells(slot, ranks), expected)
+        kids = t.take([3, 3, 7, 0, 9, 2])
+        crossover(kids, slice(0, 6), t, np.random.default_rng(5), other_rows=[8, 1, 7, 5, 4, 6])
+        bred.append([gene_dicts(kids.genome(r, 0)) for r in range(6)])
+    assert bred[0] == bred[1]
+
+
+def test_rows_without_slots_still_breed():
+    """A table whose rows hold no gene and no free slot: crossover and attribute mutation are no-ops
+    (they read and write nothing), and a take gives every row a slot again."""
+    cfg = make_config()
+    t = GeneTable.for_config(2, cfg.genome, conn_cap=0, node_cap=0)
+    rng = np.random.default_rng(0)
+    mutate_attributes(t, slice(0, 2), cfg.genome, rng)
+    mutate_attributes(t, np.array([1, 0]), cfg.genome, rng)
+    crossover(t, slice(0, 2), t, rng, [1, 0])
+    assert [len(t.genome(r, r).connections) for r in range(2)] == [0, 0]
+    kids = t.take([0, 1, 1], spare=0)
+    assert kids.c_rank.shape == (3, 1) and kids.n_rank.shape == (3, 1)

@@ -90,7 +90,8 @@ class _Side:
 
 
 class Distances:
-    """Distances from any rows to the fixed ``rows_b`` (their genes gathered once): ``of(rows_a)``."""
+    """Distances from any rows to the fixed ``rows_b`` (their genes gathered once): ``of(rows_a)``.
+    The table must not change while it is in use."""
 
     def __init__(self, t: GeneTable, rows_b: np.ndarray, config: GenomeConfig) -> None:
         rows_b = np.asarray(rows_b, np.int64)

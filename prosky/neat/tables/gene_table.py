@@ -206,7 +206,8 @@ class GeneTable:
     def take(self, rows: np.ndarray | Sequence[int], compact: bool = False, spare: int = 8) -> GeneTable:
         """A new table of the given rows (in that order), every rank kept, or with ``compact`` only
         those the new rows hold (renumbered in order). Each row has room for at least ``spare``
-        more genes of either kind (widths are kept while they fit, so that growth is rare)."""
+        more genes of either kind, and at least one slot (widths are kept while they fit, so that
+        growth is rare)."""
         rows = np.asarray(rows, np.int64)
         t = GeneTable.__new__(GeneTable)
         t.act_names, t.agg_names = self.act_names, self.agg_names
@@ -215,7 +216,7 @@ class GeneTable:
         t.conn_rank, t.node_rank = dict(self.conn_rank), dict(self.node_rank)
         t.c_len, t.n_len = self.c_len[rows], self.n_len[rows]
         for fields, lens in ((CONN_FIELDS, t.c_len), (NODE_FIELDS, t.n_len)):
-            need, have = int(lens.max(initial=0)) + spare, getattr(self, fields[0]).shape[1]
+            need, have = max(1, int(lens.max(initial=0)) + spare), getattr(self, fields[0]).shape[1]
             width = have if need <= have <= need + 2 * spare else need + spare  # keep it, or resize
             for f in fields:
                 a = getattr(self, f)
@@ -346,6 +347,8 @@ class RankIndex:
         if self.map is not None:
             return self.map.reshape(-1)[slot * (self.n_ranks + 1) + np.minimum(ranks, self.n_ranks)]
         q = slot * (EMPTY + 1) + ranks
+        if not len(self.flat):
+            return np.full(q.shape, -1, np.int64)
         i = np.minimum(np.searchsorted(self.flat, q), len(self.flat) - 1)
         hit = (self.flat[i] == q) & (ranks < self.n_ranks)
         return np.where(hit, self.rows[slot] * self.width + i % self.width, -1)

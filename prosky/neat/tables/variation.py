@@ -123,10 +123,11 @@ def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, cells: np.
     ``change(values)``: in place for a slice of rows of a C-contiguous array, else through one copy of
     the block."""
     arr = getattr(t, field)
-    flat = _flat(t, field, rows)
+    block = arr[rows]
+    flat = block.reshape(-1)
     flat[cells] = change(flat[cells])
     if not isinstance(rows, slice) or not np.may_share_memory(flat, arr):  # a copy: write it back
-        arr[rows] = flat.reshape(-1, arr.shape[1])
+        arr[rows] = flat.reshape(block.shape)
 
 
 # ---- crossover ---------------------------------------------------------------------------------------
