@@ -179,10 +179,6 @@ class GeneTable:
         """[rows, slots] bool: which connection slots hold a gene."""
         return np.arange(self.c_rank.shape[1]) < self.c_len[:, None]
 
-    def node_held(self) -> np.ndarray:
-        """[rows, slots] bool: which node slots hold a gene."""
-        return np.arange(self.n_rank.shape[1]) < self.n_len[:, None]
-
     def gene_counts(self) -> tuple[np.ndarray, np.ndarray]:
         """(node genes, connection genes, disabled ones included) of every row."""
         return self.n_len.copy(), self.c_len.copy()
