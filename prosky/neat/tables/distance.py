@@ -15,17 +15,15 @@ _CONN_DIFF = (("c_w", True), ("c_en", False))
 class _Side:
     """The genes of ``rows_b`` of one kind ("c" or "n"), gathered once for many ``term`` calls."""
 
-    def __init__(self, t: GeneTable, kind: str, rows_b: np.ndarray,
+    def __init__(self, t: GeneTable, kind: str, rows_b: np.ndarray, position: np.ndarray,
                  fields: tuple[tuple[str, bool], ...]) -> None:
-        self.t, self.fields = t, fields
+        self.t, self.fields, self.position = t, fields, position  # position: table row -> place in rows_b
         self.ranks, self.lens = getattr(t, f"{kind}_rank"), getattr(t, f"{kind}_len")
         self.n_ranks = t.K if kind == "c" else t.N
         self.at = np.minimum(self.ranks[rows_b], self.n_ranks)  # [B, slots]: rank, n_ranks if empty
         self.values = [getattr(t, f)[rows_b] for f, _ in fields]
         self.nb = self.lens[rows_b]
         self._every: list[np.ndarray] | None = None  # rows_b spread over every rank, once asked
-        self.position = np.full(t.rows, -1)  # table row -> its place in rows_b
-        self.position[rows_b] = np.arange(len(rows_b))
 
     def _spread(self, at: np.ndarray, values: list[np.ndarray], cols: np.ndarray) -> list[np.ndarray]:
         """[held] + [each field] of the rows whose slots hold ranks ``at``, as [rows, len(cols)] arrays
@@ -98,7 +96,10 @@ class Distances:
         self.n = len(rows_b)
         self.c_dis = config.compatibility_disjoint_coefficient
         self.c_w = config.compatibility_weight_coefficient
-        self.sides = (_Side(t, "n", rows_b, _NODE_DIFF), _Side(t, "c", rows_b, _CONN_DIFF))
+        position = np.full(t.rows, -1)  # table row -> its place in rows_b (-1: not there)
+        position[rows_b] = np.arange(len(rows_b))
+        self.sides = tuple(_Side(t, kind, rows_b, position, fields)
+                           for kind, fields in (("n", _NODE_DIFF), ("c", _CONN_DIFF)))
 
     def of(self, rows_a: np.ndarray | list[int]) -> np.ndarray:
         """[len(rows_a), len(rows_b)] neat-python 2.x distances: node term + connection term."""

@@ -195,9 +195,7 @@ class GeneTable:
                                           int(np.count_nonzero(live)))
         live = _renumber(self.n_rank, self.n_len, self.N)
         self.node_key, self.N = self.node_key[: self.N][live], int(np.count_nonzero(live))
-        pairs = zip(self.conn_in.tolist(), self.conn_out.tolist(), strict=True)
-        self.conn_rank = {key: c for c, key in enumerate(pairs)}
-        self.node_rank = {key: c for c, key in enumerate(self.node_key.tolist())}
+        self.conn_rank, self.node_rank = _rank_dicts(self.conn_in, self.conn_out, self.node_key)
 
     def take(self, rows: np.ndarray | Sequence[int], compact: bool = False, spare: int = 8) -> GeneTable:
         """A new table of the given rows (in that order), every rank kept, or with ``compact`` only
@@ -300,10 +298,15 @@ def _packed_state(dense: dict) -> dict:
             a[r, j] = c if f in ("c_rank", "n_rank") else dense[f][r, c]
             state[f] = a
         state[lens] = counts.astype(np.int64)
-    pairs = zip(state["conn_in"].tolist(), state["conn_out"].tolist(), strict=True)
-    state["conn_rank"] = {key: c for c, key in enumerate(pairs)}
-    state["node_rank"] = {key: c for c, key in enumerate(state["node_key"].tolist())}
+    state["conn_rank"], state["node_rank"] = _rank_dicts(state["conn_in"], state["conn_out"],
+                                                         state["node_key"])
     return state
+
+
+def _rank_dicts(conn_in: np.ndarray, conn_out: np.ndarray, node_key: np.ndarray):
+    """(connection key -> rank, node key -> rank) of registries holding exactly the live ranks."""
+    pairs = zip(conn_in.tolist(), conn_out.tolist(), strict=True)
+    return {key: c for c, key in enumerate(pairs)}, {key: c for c, key in enumerate(node_key.tolist())}
 
 
 def _renumber(ranks: np.ndarray, lens: np.ndarray, n: int) -> np.ndarray:
