@@ -8,10 +8,11 @@ experiment (presets.reference_code(), pop --pop, the published config's first ge
 its first `evaluate` (dynamo, inductor and the C++ compiler), then the best of 10 more (the episode).
 A mode is `loop:U` (the episode as one `torch.while_loop` of U steps per iteration) or `chunk:C` (C
 unrolled steps per compiled call, num_steps / C calls); a third part `:-KEY[-KEY...]` leaves those of
-prosky's CPU inductor options (`CPU_OPTIONS` in prosky/train/evaluator.py) out, e.g. `:-cpp_wrapper`
-for inductor's generated Python wrapper; a suffix `@P` evaluates in P processes (`processes=P`: the
-forked workers compile their own copy of the episode at the same time; without it, 1 process, so the
-episode itself is timed). "cold" runs get an empty
+prosky's CPU inductor options (`CPU_OPTIONS` and `LOOP_OPTIONS` in prosky/train/evaluator.py) out, e.g.
+`:-cpp_wrapper` for inductor's generated Python wrapper, or `:-unsafe_marked_cacheable_functions` for a
+loop the FX graph cache skips (a warm process then traces and lowers it again); a suffix `@P`
+evaluates in P processes (`processes=P`: the forked workers compile their own copy of the episode at
+the same time; without it, 1 process, so the episode itself is timed). "cold" runs get an empty
 TORCHINDUCTOR_CACHE_DIR, as on a machine that never ran ProSky; "warm" runs share one cache directory
 per mode that a first, untimed process filled. Every round runs each mode cold, then warm. Prints
 process start-up (imports included), the first evaluation of each run, the episode, inductor's own
@@ -29,7 +30,9 @@ import subprocess
 import sys
 import tempfile
 
-from prosky.train.evaluator import CPU_OPTIONS
+from prosky.train.evaluator import CPU_OPTIONS, LOOP_OPTIONS
+
+DROPPABLE = {**CPU_OPTIONS, **LOOP_OPTIONS}  # the options a mode may leave out
 
 WORKER = r"""
 import json, sys, time
@@ -90,11 +93,11 @@ def main(argv: list[str] | None = None) -> None:
         base, *procs = m.split("@")
         kind, n, *without = base.split(":")
         dropped = "".join(without).split("-")
-        bad = len(without) > 1 or (without and (dropped[0] or not set(dropped[1:]) <= set(CPU_OPTIONS)))
+        bad = len(without) > 1 or (without and (dropped[0] or not set(dropped[1:]) <= set(DROPPABLE)))
         bad = bad or len(procs) > 1 or (procs and not (procs[0].isdigit() and int(procs[0]) >= 1))
         if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad:
             ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally "
-                     f":-KEY[-KEY...] with KEY among {', '.join(CPU_OPTIONS)}, then optionally @P (processes "
+                     f":-KEY[-KEY...] with KEY among {', '.join(DROPPABLE)}, then optionally @P (processes "
                      f">= 1), got {m!r}")
     if args.runs < 1 or args.pop < 1:
         ap.error("--runs and --pop must be >= 1")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -67,6 +68,54 @@ def test_fused_compiled_evaluation_matches_eager():
     eager = NeatTrainer(scn, cfg, [1], compile=False)
     fused = NeatTrainer(scn, cfg, [1], compile=True)
     assert_same_evaluation(fused.evaluator, eager.evaluator, eager.populations[0].ask(), 1e-5, 1e-4)
+
+
+_CACHE_SCRIPT = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import torch
+from torch._dynamo.utils import counters
+from test_train_neat import small
+from prosky.sim import UavNomaEnv
+from prosky.train.evaluator import PopulationEvaluator
+from prosky.neat.tables import TablePopulation
+
+def fitness(rmin, compile):
+    scn, cfg = small(pop=6, rmin=rmin)
+    genomes = TablePopulation(cfg, seed=5).ask()
+    counters.clear()
+    f = PopulationEvaluator(UavNomaEnv(scn, num_envs=6), cfg, 6, compile=compile).evaluate(genomes)[0]
+    return f.tolist(), counters["inductor"]["fxgraph_cache_hit"], counters["inductor"]["fxgraph_cache_miss"]
+
+out = {"cold": fitness(0.0, True)}
+torch._dynamo.reset()  # as a new process would: dynamo traces again, inductor may read its disk cache
+out["warm"] = fitness(0.0, True)
+out["other_rmin"] = fitness(2.0, True)
+out["eager"] = fitness(0.0, False)[0]
+out["eager_other_rmin"] = fitness(2.0, False)[0]
+print(json.dumps(out))
+"""
+
+
+def test_compiled_episode_loop_enters_the_fx_graph_cache(tmp_path):
+    """The while_loop episode is stored in inductor's FX graph cache (LOOP_OPTIONS): a second compile of
+    the same episode hits it with the same numbers, and one whose R_min (a constant of the loop body
+    only) differs misses it and gets its own numbers."""
+    env = dict(os.environ, TORCHINDUCTOR_CACHE_DIR=str(tmp_path / "inductor"))
+    tests_dir = os.path.dirname(os.path.abspath(__file__))
+    p = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT, tests_dir], capture_output=True, text=True,
+                       env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    (cold, cold_hits, cold_misses), (warm, warm_hits, warm_misses) = out["cold"], out["warm"]
+    assert (cold_hits, cold_misses) == (0, 1)
+    assert (warm_hits, warm_misses) == (1, 0)
+    assert warm == cold
+    other, other_hits, other_misses = out["other_rmin"]
+    assert (other_hits, other_misses) == (0, 1)
+    for compiled, eager in ((cold, out["eager"]), (other, out["eager_other_rmin"])):
+        torch.testing.assert_close(torch.tensor(compiled), torch.tensor(eager), rtol=1e-5, atol=1e-4)
+    assert other != cold
 
 
 def test_episode_loop_and_chunked_fusion_agree():

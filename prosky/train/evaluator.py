@@ -47,6 +47,16 @@ INDUCTOR_OPTIONS = {"size_asserts": False, "alignment_asserts": False, "scalar_a
 #:   (1 step an iteration) 10.7-11.3 against 11.5-11.8 ms, the same compile times.
 CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_loop_tail_vec": False}
 
+#: Added where the episode is a `torch.while_loop`: inductor's FX graph cache (and AOTAutograd's) may
+#: store the compiled episode. By default they skip every graph that holds a higher-order operator, so
+#: each new process traced, lowered and generated the episode's code again (only its C++ build was
+#: cached on disk). The cache key hashes the loop's condition and body graphs (a scenario with another
+#: R_min, whose constants live only in the body, misses: tests/test_train_neat.py), and this marks
+#: `while_loop` itself cacheable for the installed torch version only, as the option's contract asks.
+#: benchmarks/bench_first_generation.py --modes loop:1 loop:1:-unsafe_marked_cacheable_functions
+#: measures the first generation with and without it.
+LOOP_OPTIONS = {"unsafe_marked_cacheable_functions": {"torch.ops.higher_order.while_loop": torch.__version__}}
+
 #: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
 #: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
 #: slots), so a rollout of thousands of genomes streams them from memory 300 times an episode, while a
@@ -83,9 +93,11 @@ class PopulationEvaluator:
     `episode_loop=False`, `chunk` unrolled steps per `torch.compile`d call (no host-side loop
     condition). Every capacity growth compiles again. On this 2-core CPU, with inductor's Python
     wrapper and 3 steps an iteration, the loop's first generation took 16 s with an empty inductor
-    cache and 10 s with a warm one, against 27 s and 6 s for 10-step chunks (only graphs without a
-    `while_loop` enter the FX graph cache), at about the same episode time; with the C++ loop and 1
-    step, 12-14 s and 7-8 s (benchmarks/bench_first_generation.py).
+    cache and 10 s with a warm one, against 27 s and 6 s for 10-step chunks (then only graphs without
+    a `while_loop` entered the FX graph cache), at about the same episode time; with the C++ loop and 1
+    step, 12-14 s and 7-8 s, and with the loop in the FX graph cache too (`LOOP_OPTIONS`) 16.5-19.0 s
+    and 5.2-6.1 s, on a slower day where the loop without it took 9.0-9.6 s warm
+    (benchmarks/bench_first_generation.py).
 
     Compiled, the genomes run in equal blocks of at most `block` (default: all of them in one, or at
     most `BLOCK` on CPU), one episode per block in an env of block x E envs that shares `env`'s
@@ -132,7 +144,8 @@ class PopulationEvaluator:
             raise ValueError("processes: more than 1 needs compile=True, a CPU env with los_model 'always' "
                              "and a platform that can fork (Linux, outside a daemonic process)")
         self.processes = processes
-        self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}))  # of the fused rollout
+        self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}),  # of the fused rollout
+                            **(LOOP_OPTIONS if self.episode_loop else {}))
         self.net: PopulationModule | None = None
         self.workers: list[EpisodeWorker] = []
         self.max_block = (BLOCK if cpu else n_genomes) if block is None else block
