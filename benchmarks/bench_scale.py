@@ -35,7 +35,6 @@ from pathlib import Path
 
 import torch
 
-import prosky.train.evaluator as evaluator_module
 from prosky.sim import presets
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
@@ -76,7 +75,7 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
 
     ev.evaluate = timed_evaluate  # instance attribute: this trainer only
     loads: list[float] = []  # per evaluation: the genomes planned and written into the padded tensors
-    orig_load, orig_pad = ev._load, evaluator_module.padded_population
+    orig_load = ev._load
 
     def timed(fn):
         def run(*args):
@@ -87,7 +86,6 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
         return run
 
     ev._load = timed(orig_load)
-    evaluator_module.padded_population = timed(orig_pad)  # the blocks' padding, also before any episode
     try:
         t0 = time.perf_counter()
         tr.step()
@@ -103,7 +101,7 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
             rebuilds += int(ev.runner._fused is not fused)
             conns.append(m["neat/mean_connections"])
     finally:
-        evaluator_module.padded_population = orig_pad
+        del ev._load  # the class's method again
     recompiles = graphs_compiled() - graphs
     n = seeds * pop
     total, ev_mean = statistics.fmean(totals), statistics.fmean(evals)

@@ -33,7 +33,8 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "prosky" / "data" / "prosky-pu
 class ReferenceModule(PopulationModule):
     """PopulationModule with the original load / _fill."""
 
-    def load(self, genomes: Sequence[Any]) -> bool:
+    def load(self, genomes: Sequence[Any], population: int | None = None) -> bool:
+        assert population is None, "the reference loads exactly its genomes"
         plans = [plan.plan_genome(g, self.input_keys, self.output_keys) for g in genomes]
         P = len(genomes)
         hidden = cp._capacity(max((len(p.hidden) for p in plans), default=0), self.hidden)
@@ -191,6 +192,27 @@ def test_empty_population_and_no_connections():
     for k in config.genome.output_keys:
         bare.nodes[k] = NodeGene(k, 0.5, 1.0, "relu", "sum")
     check_sequence(config, [[bare], [], [bare, bare]])
+
+
+def test_rows_past_the_genomes_copy_the_last_one():
+    """load(genomes, population=R) equals loading the genomes plus R - P copies of the last one, also
+    into a module whose buffers already held other genomes; too few rows, or rows without a genome, are
+    refused."""
+    config, genomes = published_genomes(9, seed=4, max_mutations=20)
+    _, other = published_genomes(12, seed=5, max_mutations=20)
+    copies = PopulationModule(genomes + [genomes[-1]] * 3, config)
+    rows = PopulationModule(genomes, config, population=12)
+    assert rows.capacities == copies.capacities
+    reused = PopulationModule(other, config)  # 12 rows of other genomes, then reloaded
+    reused.load(genomes, population=12)
+    for module in (rows, reused):
+        for (name, want), got in zip(copies.named_buffers(), module.buffers(), strict=True):
+            assert torch.equal(got, want), name
+    for bad in (8, True, 2.0):
+        with pytest.raises(ValueError, match="population: must be an integer >= the 9 genomes"):
+            rows.load(genomes, population=bad)
+    with pytest.raises(ValueError, match="no copies of none"):
+        PopulationModule([], config, population=2)
 
 
 def test_errors_match_reference_and_leave_module_unchanged():

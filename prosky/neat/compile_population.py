@@ -153,7 +153,7 @@ class PopulationModule(nn.Module):
 
     def __init__(self, genomes: Sequence[Any], config: Any, *, min_hidden: int = 8, min_fan_in: int = 4,
                  min_depth: int = 2, dtype: torch.dtype = torch.float32,
-                 device: torch.device | str | None = None) -> None:
+                 device: torch.device | str | None = None, population: int | None = None) -> None:
         super().__init__()
         gc = genome_config(config)
         self.input_keys, self.output_keys = list(gc.input_keys), list(gc.output_keys)
@@ -172,7 +172,7 @@ class PopulationModule(nn.Module):
         self._dtype, self._device = dtype, torch.device(device) if device is not None else torch.device("cpu")
         for name in PopulationParams._fields:
             self.register_buffer(name, torch.zeros(0, dtype=dtype, device=self._device))
-        self.load(genomes)
+        self.load(genomes, population)
 
     @property
     def capacities(self) -> dict[str, int]:
@@ -212,12 +212,20 @@ class PopulationModule(nn.Module):
         for name, (shape, dt) in shapes.items():
             self.register_buffer(name, torch.zeros(shape, dtype=dt, device=device))
 
-    def load(self, genomes: Sequence[Any]) -> bool:
-        """Write genomes' parameters into the buffers in place; True if capacities grew (new tensors)."""
+    def load(self, genomes: Sequence[Any], population: int | None = None) -> bool:
+        """Write genomes' parameters into the buffers in place; True if capacities grew (new tensors).
+
+        ``population`` (default: as many as ``genomes``) rows are loaded: the rows past the genomes hold
+        copies of the last genome (equal blocks for a blocked evaluation, without planning the copies).
+        """
+        n = len(genomes)
+        P = n if population is None else population
+        if not isinstance(P, int) or isinstance(P, bool) or P < n or (P and not n):
+            raise ValueError(f"population: must be an integer >= the {n} genomes (and no copies of none), "
+                             f"got {population!r}")
         act_id = {ACTIVATION_NAMES[i]: i for i in self.activations}
         agg_id = {AGGREGATION_NAMES[i]: i for i in self.aggregations}
         plan = plan_population(genomes, self.input_keys, self.output_keys, act_id, agg_id)
-        P = plan.population
         hidden = _capacity(plan.hidden, self.hidden)
         fan_in = self.fan_in if self.sum_path else _capacity(plan.fan_in, self.fan_in)
         depth = _capacity(plan.depth, self.depth)
@@ -230,6 +238,12 @@ class PopulationModule(nn.Module):
         if grew:
             self._allocate(P)
         self._fill(plan)
+        with torch.no_grad():
+            last = plan.population - 1
+            for name in PopulationParams._fields:  # rows past the genomes: copies of the last one
+                buf = getattr(self, name)
+                if buf.shape[0] > plan.population:
+                    buf[plan.population :] = buf[last : last + 1]
         return grew
 
     def _fill(self, plan: _PopulationPlan) -> None:

@@ -122,45 +122,6 @@ class _ObjectGenomes:
         return ng.activation, ng.aggregation
 
 
-class _Subset:
-    """Genomes ``index`` of a source (``_ObjectGenomes``, ``GenomeRows``, ...), read as
-    ``plan_population`` reads them; ``edges`` is the whole source's ``enabled_edges()``."""
-
-    def __init__(self, source: Any, index: np.ndarray, edges: tuple[np.ndarray, ...]) -> None:
-        self.source, self.index, self.edges = source, index, edges
-
-    def __len__(self) -> int:
-        return len(self.index)
-
-    def enabled_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The chosen genomes' slices of the source's edges, in ``index`` order."""
-        counts, src, dst, weight = self.edges
-        first = (np.cumsum(counts) - counts)[self.index]
-        c = counts[self.index]
-        at = np.repeat(first - (np.cumsum(c) - c), c) + np.arange(int(c.sum()))
-        return c, src[at], dst[at], weight[at]
-
-    def node_genes(self, p: np.ndarray, keys: np.ndarray, act_id: dict[str, int], agg_id: dict[str, int]):
-        """The source's answer for genomes ``index[p]``."""
-        return self.source.node_genes(self.index[p], keys, act_id, agg_id)
-
-    def node_names(self, p: int, key: int) -> tuple[str, str]:
-        return self.source.node_names(int(self.index[p]), key)
-
-
-def padded_population(genomes: Sequence[Any], size: int) -> Any:
-    """``genomes`` (a list, or a source with ``enabled_edges``) filled up to a multiple of ``size`` with
-    copies of the final genome, for ``plan_population``: consecutive blocks of ``size`` genomes, the last
-    one padded. ``genomes`` itself when its length is already a multiple."""
-    if size < 1 or not len(genomes):
-        raise ValueError(f"padded_population: need genomes and size >= 1, got {len(genomes)} and {size}")
-    P = len(genomes)
-    if P % size == 0:
-        return genomes
-    source = genomes if hasattr(genomes, "enabled_edges") else _ObjectGenomes(genomes)
-    return _Subset(source, np.minimum(np.arange(-(-P // size) * size), P - 1), source.enabled_edges())
-
-
 _DENSE_LIMIT = 1 << 22  # largest key range / node-code space looked up through a dense table
 _CYCLE = "genome: the enabled connections feeding the outputs contain a cycle"
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import torch
 
 from ..neat.compile_population import PopulationModule, PopulationParams
-from ..neat.population_plan import padded_population
 from ..sim import UavNomaEnv
 from .episode_runner import EpisodeRunner
 from .worker import EpisodeWorker, can_fork, usable_cpus
@@ -179,12 +178,13 @@ class PopulationEvaluator:
             w.close()
         self.workers = []
 
-    def _load(self, genomes) -> PopulationModule:
+    def _load(self, genomes, population: int | None = None) -> PopulationModule:
+        """The genomes in the padded tensors (``population`` rows: the last genome fills the rest)."""
         if self.net is None:
             self.net = PopulationModule(genomes, self.config, dtype=self.env.dtype, device=self.env.device,
-                                        min_depth=MIN_DEPTH, min_hidden=MIN_HIDDEN)
+                                        min_depth=MIN_DEPTH, min_hidden=MIN_HIDDEN, population=population)
         else:
-            self.net.load(genomes)
+            self.net.load(genomes, population)
         return self.net
 
     @torch.no_grad()
@@ -197,7 +197,7 @@ class PopulationEvaluator:
         if self.block == self.n:
             net = self._load(genomes)
             return self.runner.run(net.params(), net.spec)
-        net = self._load(padded_population(genomes, self.block))  # every block at once
+        net = self._load(genomes, -(-self.n // self.block) * self.block)  # every block at once
         params, spec, b = net.params(), net.spec, self.block
         count, k = net.capacities["population"] // b, 1 + self._worker_count
 
