@@ -94,10 +94,12 @@ def main(argv: list[str] | None = None) -> None:
         kind, n, *without = base.split(":")
         dropped = "".join(without).split("-")
         bad = len(without) > 1 or (without and (dropped[0] or not set(dropped[1:]) <= set(DROPPABLE)))
+        bad = bad or (kind == "chunk" and bool(set(dropped[1:]) & set(LOOP_OPTIONS)))  # loop modes only
         bad = bad or len(procs) > 1 or (procs and not (procs[0].isdigit() and int(procs[0]) >= 1))
         if kind not in ("loop", "chunk") or not n.isdigit() or int(n) < 1 or bad:
             ap.error(f"--modes: expected loop:U or chunk:C with a positive integer, then optionally "
-                     f":-KEY[-KEY...] with KEY among {', '.join(DROPPABLE)}, then optionally @P (processes "
+                     f":-KEY[-KEY...] with KEY among {', '.join(DROPPABLE)} (the last for loop modes "
+                     f"only), then optionally @P (processes "
                      f">= 1), got {m!r}")
     if args.runs < 1 or args.pop < 1:
         ap.error("--runs and --pop must be >= 1")

@@ -1,22 +1,24 @@
 """Loading a population into equal blocks: the padding rows as tensor copies against planned genome copies.
 
-    python benchmarks/bench_load_blocks.py [--sizes 100:34 500:250 5000:834] [--baseline-ref f74f6a3]
+    python benchmarks/bench_load_blocks.py [--sizes 101:51 500:250 5000:834] [--baseline-ref f74f6a3]
         [--rounds 8]
 
 A blocked evaluation (`PopulationEvaluator`) loads P genomes into R = blocks x block rows, the rows past
 the genomes holding copies of the last one. This tree writes the P genomes, then copies the last row
 (`PopulationModule.load(genomes, population=R)`); REF (default f74f6a3, the last revision that did so)
 planned R genomes, the copies included (its `padded_population`, from REF's
-prosky/neat/population_plan.py). Each size is P:block (the evaluator's block for P genomes on this
-2-core CPU: 34, 250 and 834 for 100, 500 and 5,000). Genomes: the published config's table engine after
-3 generations of random fitness. Both ways are checked to fill identical buffers, then timed alternately
-in one process (--rounds each); prints the medians.
+prosky/neat/population_plan.py). Each size is P:block, by default blocks the evaluator picks on this
+2-core CPU (2 processes from 100 genomes, blocks of at most 1,000): 51 for 101 genomes (one padding
+row), 250 for 500 (none: the control) and 834 for 5,000 (4 rows). Genomes: the published config's
+table engine after 3 generations of random fitness. Both ways are checked to fill identical buffers,
+then timed alternately in one process (--rounds each); prints the medians.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -46,7 +48,7 @@ def genomes_of(pop_size: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", nargs="+", default=["100:34", "500:250", "5000:834"])
+    ap.add_argument("--sizes", nargs="+", default=["101:51", "500:250", "5000:834"])
     ap.add_argument("--baseline-ref", default="f74f6a3")
     ap.add_argument("--rounds", type=int, default=8)
     args = ap.parse_args()
@@ -54,10 +56,15 @@ def main() -> None:
         sizes = [tuple(int(v) for v in s.split(":")) for s in args.sizes]
     except ValueError:
         ap.error(f"--sizes: expected P:block pairs of integers, got {args.sizes}")
-    if any(len(s) != 2 or min(s) < 1 for s in sizes) or args.rounds < 1:
-        ap.error("--sizes: P:block with both >= 1; --rounds >= 1")
+    if any(len(s) != 2 or min(s) < 1 or s[1] > s[0] for s in sizes) or args.rounds < 1:
+        ap.error("--sizes: P:block with 1 <= block <= P; --rounds >= 1")
     torch.set_num_threads(1)
-    base = module_at(args.baseline_ref)
+    try:
+        base = module_at(args.baseline_ref)
+    except subprocess.CalledProcessError:
+        ap.error(f"--baseline-ref: git has no prosky/neat/population_plan.py at {args.baseline_ref!r}")
+    if not hasattr(base, "padded_population"):
+        ap.error(f"--baseline-ref: {args.baseline_ref} has no padded_population (it must predate 337c43b)")
     print(f"| genomes | block | rows | rows as tensor copies ms | planned copies ({args.baseline_ref}) ms "
           "| ratio |")
     print("|---|---|---|---|---|---|")

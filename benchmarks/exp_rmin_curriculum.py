@@ -45,6 +45,8 @@ def main() -> None:
     ap.add_argument("schedule", type=parse_schedule)
     ap.add_argument("--seeds", type=int, default=10)
     args = ap.parse_args()
+    if args.seeds < 1:
+        ap.error("--seeds must be >= 1")
     torch.set_num_threads(1)
     seeds = list(range(args.seeds))
     t0 = time.perf_counter()

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 from _genomes import edge_case_genome, make_config, random_genomes
@@ -205,6 +206,7 @@ def test_rows_past_the_genomes_copy_the_last_one():
     assert rows.capacities == copies.capacities
     reused = PopulationModule(other, config)  # 12 rows of other genomes, then reloaded
     reused.load(genomes, population=12)
+    reused.load(genomes, population=np.int64(12))  # numpy integers too
     for module in (rows, reused):
         for (name, want), got in zip(copies.named_buffers(), module.buffers(), strict=True):
             assert torch.equal(got, want), name

@@ -97,6 +97,8 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.skipif(not evaluator_module.loop_options(),
+                    reason="this torch's inductor has no option to cache a while_loop")
 def test_compiled_episode_loop_enters_the_fx_graph_cache(tmp_path):
     """The while_loop episode is stored in inductor's FX graph cache (LOOP_OPTIONS): a second compile of
     the same episode hits it with the same numbers, and one whose R_min (a constant of the loop body

@@ -220,9 +220,10 @@ class PopulationModule(nn.Module):
         """
         n = len(genomes)
         P = n if population is None else population
-        if not isinstance(P, int) or isinstance(P, bool) or P < n or (P and not n):
+        if not isinstance(P, (int, np.integer)) or isinstance(P, bool) or P < n or (P and not n):
             raise ValueError(f"population: must be an integer >= the {n} genomes (and no copies of none), "
                              f"got {population!r}")
+        P = int(P)
         act_id = {ACTIVATION_NAMES[i]: i for i in self.activations}
         agg_id = {AGGREGATION_NAMES[i]: i for i in self.aggregations}
         plan = plan_population(genomes, self.input_keys, self.output_keys, act_id, agg_id)

@@ -56,6 +56,14 @@ CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_lo
 #: measures the first generation with and without it.
 LOOP_OPTIONS = {"unsafe_marked_cacheable_functions": {"torch.ops.higher_order.while_loop": torch.__version__}}
 
+
+def loop_options() -> dict:
+    """`LOOP_OPTIONS` where the installed torch's inductor has the option (torch.compile rejects an
+    unknown one; older torch versions lack it), else none."""
+    from torch._inductor import config as inductor_config  # imported here: torch.compile imports it anyway
+
+    return LOOP_OPTIONS if all(hasattr(inductor_config, k) for k in LOOP_OPTIONS) else {}
+
 #: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
 #: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
 #: slots), so a rollout of thousands of genomes streams them from memory 300 times an episode, while a
@@ -144,7 +152,7 @@ class PopulationEvaluator:
                              "and a platform that can fork (Linux, outside a daemonic process)")
         self.processes = processes
         self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}),  # of the fused rollout
-                            **(LOOP_OPTIONS if self.episode_loop else {}))
+                            **(loop_options() if self.episode_loop and self.compile else {}))
         self.net: PopulationModule | None = None
         self.workers: list[EpisodeWorker] = []
         self.max_block = (BLOCK if cpu else n_genomes) if block is None else block
