@@ -13,6 +13,7 @@ from ..neat import CompleteExtinctionException
 from ..neat.compile import compile_genome
 from ..sim import UavNomaEnv, presets, rollout
 from ..sim.observation import describe
+from .allocator import keep_freed_memory
 from .champion import champion_meta, draw_topology, save_module
 from .evaluate import champion_policy
 from .neat_trainer import NeatTrainer, neat_config_for
@@ -51,6 +52,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     if (args.processes or 1) > 1 and not use_compile:
         raise ValueError("argument --processes: more than 1 needs the compiled evaluation (--compile on, or "
                          "--compile auto with --generations >= 50)")
+    kept = keep_freed_memory()  # before the trainer exists (and forks its workers)
     try:
         trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
                               bound_gbps=train_bound, layouts=layouts, engine=args.engine,
@@ -74,7 +76,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
                "config": str(args.config or "published"), "engine": args.engine,
                "device": str(device), "compile": use_compile, "processes": trainer.evaluator.processes,
-               "episode_bound_gbps": bound}
+               "episode_bound_gbps": bound, "kept_freed_memory": ",".join(kept) or "no"}
     for r in reporters:
         r.on_start(hparams, args.generations - trainer.generation)
     checkpoint = logdir / "checkpoint.pkl"
