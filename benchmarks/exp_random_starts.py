@@ -10,7 +10,8 @@ evaluation process). The champions (best mean fitness) then run one greedy episo
 start; prints one JSON line at generations 200, 500 and the last: mean, std, the seeds' rates in
 Gbit/s and the episode bound. The other start states are set by wrapping `UavNomaEnv.reset` for envs
 whose count is a multiple of `--starts` (the trainer's, not the single-env champion episodes): an
-experiment, not a library feature; the README (Results) reports what it gave.
+experiment, not a library feature; benchmarks/MEASUREMENTS.md (and the README's Results) report
+what it gave.
 """
 
 from __future__ import annotations

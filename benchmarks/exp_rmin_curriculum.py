@@ -9,8 +9,8 @@ engine) carry over; at each switch every population forgets its best genome and 
 fitness history (the reward scale changes with R_min, so old fitnesses would block both the champion
 and stagnation's improvement test). After each stage the champions (best genome of that stage) run
 one greedy episode at that stage's R_min; prints one JSON line a stage: mean, std, the seeds' rates
-in Gbit/s and the episode bound. Not a library feature: a question about the search, answered in the
-README (Results, ProSky on the published experiment).
+in Gbit/s and the episode bound. Not a library feature: a question about the search, answered in
+benchmarks/MEASUREMENTS.md (ProSky on the published experiment) and the README's Results.
 """
 
 from __future__ import annotations
