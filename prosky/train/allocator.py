@@ -2,9 +2,10 @@
 page faults for fresh memory every generation.
 
 Each generation plans and loads every genome into new numpy arrays of a few MB (at 500 genomes and
-more) and frees them again. By default glibc serves such blocks with a fresh ``mmap`` and gives them
-back on ``free``, or trims the heap once 128 KB at its top are free, so the next generation faults
-every page in again: on this project's 2-core VM that made the load 1.25-1.35x slower than with the
+more) and frees them again. By default glibc serves a block above its mmap threshold (128 KB, raised
+up to 32 MB as such blocks are freed) with a fresh ``mmap`` and unmaps it on ``free``, and it trims the
+heap's top once more than its trim threshold (likewise) is free, so the next generation faults every
+page in again: on this project's 2-core VM that made the load 1.25-1.35x slower than with the
 memory kept, at 500 and 5,000 genomes (`benchmarks/bench_scale.py --malloc keep` against `--malloc
 default`; benchmarks/MEASUREMENTS.md, "glibc keeps freed memory"). The process keeps its peak heap
 resident: the same peak RSS in those runs (with 5,000 genomes), 5% more with 500 genomes alone.
