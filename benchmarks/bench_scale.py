@@ -3,7 +3,7 @@
     python benchmarks/bench_scale.py [--settings 50,500,5000,10x50] [--modes compile,eager]
         [--engines tables,objects]
         [--compile-max 500] [--generations 3] [--generations-large 2] [--large 5000] [--threads 1]
-        [--processes 0] [--malloc keep|default]
+        [--processes 0] [--malloc keep|default] [--block 0]
         [--out-dir runs/bench_scale/]
 
 The published experiment's work per generation (presets.reference_code(), 300 steps, one env per
@@ -19,7 +19,8 @@ into the padded tensors, before any episode runs.
 --engines picks the NEAT engines (default tables; tables,objects times both, row by row). --processes
 is the compiled evaluation's (0: the library's default, 2 from 100 genomes on a 2-core CPU with 1 torch
 thread, else 1). --malloc keep (the default) applies `prosky.train.allocator.keep_freed_memory()` first,
-as `prosky train neat` does; default leaves glibc's allocator as it is.
+as `prosky train neat` does; default leaves glibc's allocator as it is. --block sets the most genomes
+of one compiled CPU rollout (`prosky.train.evaluator.BLOCK`; 0: the library's value), for A/B runs.
 Writes bench_scale.json, bench_scale.md and bench_scale.png (log-log: ms per generation and us per
 genome against genomes per generation) to --out-dir.
 """
@@ -36,6 +37,7 @@ from pathlib import Path
 
 import torch
 
+import prosky.train.evaluator as evaluator_module
 from prosky.sim import presets
 from prosky.train.allocator import keep_freed_memory
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
@@ -132,7 +134,7 @@ def markdown(res: dict) -> str:
     lines = [f"load average (1/5/15 min): start {' / '.join(f'{v:.2f}' for v in m['loadavg_start'])}, "
              f"end {' / '.join(f'{v:.2f}' for v in m['loadavg_end'])}; {m['cpu_count']} CPUs, torch threads "
              f"{m['threads']}, torch {m['torch']}; reference_code, 300 steps, 1 env per genome; glibc "
-             f"allocator: {allocator}",
+             f"allocator: {allocator}; compiled CPU rollouts of at most {m.get('block', '?')} genomes",
              "",
              "Per generation: mean (median) over the timed generations; a fused-rollout rebuild (a new "
              "torch.compile) lands in the mean, not in the median. env-steps/s: of the mean evaluation. "
@@ -219,8 +221,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--processes", type=int, default=0, help="compiled evaluation's processes (0: default)")
     ap.add_argument("--malloc", choices=("keep", "default"), default="keep",
                     help="keep: glibc keeps freed memory, as `prosky train neat` sets it; default: as it is")
+    ap.add_argument("--block", type=int, default=0,
+                    help="most genomes of one compiled CPU rollout (0: the library's BLOCK)")
     ap.add_argument("--out-dir", default="runs/bench_scale/")
     args = ap.parse_args(argv)
+    if args.block < 0:
+        ap.error(f"argument --block: must be >= 0, got {args.block}")
+    if args.block:
+        evaluator_module.BLOCK = args.block
     kept = keep_freed_memory() if args.malloc == "keep" else []
 
     torch.set_num_threads(args.threads)
@@ -247,6 +255,7 @@ def main(argv: list[str] | None = None) -> None:
     res = {"meta": {"torch": torch.__version__, "python": platform.python_version(),
                     "cpu_count": os.cpu_count(), "threads": args.threads, "platform": platform.platform(),
                     "loadavg_start": load_start, "loadavg_end": os.getloadavg(), "kept_freed_memory": kept,
+                    "block": evaluator_module.BLOCK,
                     "bench_wall_s": time.perf_counter() - t_start}, "rows": rows}
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
