@@ -70,10 +70,10 @@ def loop_options() -> dict:
 #: block's stay in cache: at pop 5000, 224 us a genome in blocks of 500 or 1000 against 391 in one batch
 #: (benchmarks/bench_eval_block.py). With 2 processes sharing the 16 MB L3, blocks of 250 beat 1000
 #: (834 at pop 5000) in every paired run: `bench_eval_block.py --processes 2`, min / median ms, 630 / 699
-#: against 796 / 993 and 748 / 821 against 811 / 1146 at 5,000, 315 / 328 against 422 / 532 at 2,000,
-#: 169 / 172 against 161 / 173 (blocks of 500) at 1,000; 125 lost (859 / 901 at 5,000). In the trainer
-#: (`bench_scale.py --settings 5000 --block 250|1000`, alternating) the episodes took 623-644 ms a
-#: generation against 710-1036.
+#: against 796 / 993 and 748 / 821 against 811 / 1146 at 5,000, 315 / 328 against 422 / 532 at 2,000;
+#: a tie with blocks of 500 at 1,000 (169 / 172 against 161 / 173); 125 lost (859 / 901 at 5,000). In
+#: the trainer (`bench_scale.py --settings 5000 --block 250|1000`, alternating) the episodes took
+#: 623-644 ms a generation against 710-1036.
 BLOCK = 250
 
 
