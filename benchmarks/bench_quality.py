@@ -20,7 +20,11 @@ generation 1000) ends its r: the row is scored where it stopped and marked "(sto
 `--engine neat-python` evolves with neat-python itself (the optional benchmark dependency, the
 reference for NEAT's semantics): one `neat.Population` per seed, each generation's genomes scored by
 prosky's compiled evaluator (the same fitness as the other engines), each seed with its own `random`
-state so that the interleaved seeds run as they would alone.
+state so that the interleaved seeds run as they would alone. Whichever neat-python is importable runs
+(its version goes into the JSON rows): 2.0 as installed by the bench extra, or 0.92, the release of the
+published code's time, from a folder put first on the path (`pip install --no-deps --target DIR
+neat-python==0.92`, then `PYTHONPATH=DIR`); 0.92's `Population` takes no seed, so `random` is seeded
+before each is made.
 `--config` trains with another neat-python INI instead of the published one (sized to the scenario's
 inputs and actions as the published one is); the JSON rows name it.
 """
@@ -28,6 +32,8 @@ inputs and actions as the published one is); the JSON rows name it.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
+import inspect
 import json
 import os
 import random
@@ -69,9 +75,12 @@ class NeatPythonTrainer:
         gc.input_keys, gc.output_keys = list(config.genome.input_keys), list(config.genome.output_keys)
         self.np_config.pop_size = config.neat.pop_size
         self.populations, self.states = [], []
+        seeded = "seed" in inspect.signature(neat.Population).parameters  # neat-python >= 1.0
         for s in seeds:
-            self.populations.append(neat.Population(self.np_config, seed=s))  # seeds `random` globally
-            self.states.append(random.getstate())
+            if not seeded:  # 0.92, the version of the published code's time: seed `random` first
+                random.seed(s)
+            self.populations.append(neat.Population(self.np_config, **({"seed": s} if seeded else {})))
+            self.states.append(random.getstate())  # (with seed=, Population seeds `random` globally)
         self.evaluators: dict[int, PopulationEvaluator] = {}  # by population size (neat-python's varies)
 
     @property
@@ -128,6 +137,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
         yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
+               "neat_python_version": (importlib.metadata.version("neat-python") if engine == "neat-python"
+                                       else None),
                "pop_size": config.neat.pop_size,
                "seeds": seeds,
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
