@@ -5,7 +5,8 @@ ProSky row and the oracle's episode bound.
                                        [--generations 1000] [--pop-size 50] [--marks 100 300]
                                        [--observation reference_code|paper]
                                        [--engine tables|objects|neat-python]
-                                       [--config INI] [--out runs/bench_quality.json]
+                                       [--config INI] [--disable-prob P]
+                                       [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
 one batched evaluation (the published config, pop 50 unless --pop-size, reference_code at P_T = 20
@@ -26,7 +27,10 @@ published code's time, from a folder put first on the path (`pip install --no-de
 neat-python==0.92`, then `PYTHONPATH=DIR`); 0.92's `Population` takes no seed, so `random` is seeded
 before each is made.
 `--config` trains with another neat-python INI instead of the published one (sized to the scenario's
-inputs and actions as the published one is); the JSON rows name it.
+inputs and actions as the published one is); the JSON rows name it. Like `prosky train neat`, the
+default is the published INI bred as neat-python 0.92 bred it (`enabled_crossover_disable_prob = 0`,
+`PUBLISHED_CODE_RULES`), and an INI given with `--config` is read as written. `--disable-prob P` sets
+that key for prosky's engines (0.75: neat-python 2.0's rule); the rows record the value used.
 """
 
 from __future__ import annotations
@@ -116,10 +120,16 @@ class NeatPythonTrainer:
 
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
         pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
-        engine: str = "tables", ini: str | None = None):
-    """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end."""
+        engine: str = "tables", ini: str | None = None, disable_prob: float | None = None):
+    """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end.
+    `disable_prob`: the config's `enabled_crossover_disable_prob` instead of the default's (prosky's
+    engines only)."""
     scn = presets.reference_code(rmin=r, observation=observation)
     config = neat_config_for(scn, ini, pop_size=pop_size)
+    if disable_prob is not None:
+        if engine == "neat-python":
+            raise ValueError("--disable-prob: neat-python breeds by its own rules")
+        config = config.replace(genome={"enabled_crossover_disable_prob": disable_prob})
     bound = episode_bound_gbps(scn)
     t0 = time.perf_counter()
     seed_list = list(range(first_seed, first_seed + seeds))
@@ -137,6 +147,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         mean = statistics.fmean(rates)
         yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
+               "enabled_crossover_disable_prob": (None if engine == "neat-python"
+                                                  else config.genome.enabled_crossover_disable_prob),
                "neat_python_version": (importlib.metadata.version("neat-python") if engine == "neat-python"
                                        else None),
                "pop_size": config.neat.pop_size,
@@ -161,9 +173,15 @@ def main() -> None:
     ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
     ap.add_argument("--engine", choices=(*ENGINES, "neat-python"), default="tables")
     ap.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
+    ap.add_argument("--disable-prob", type=float, default=None,
+                    help="enabled_crossover_disable_prob (default: the trainer's, 0 for the published INI)")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
+    if args.disable_prob is not None and not 0.0 <= args.disable_prob <= 1.0:
+        ap.error(f"--disable-prob: must be a probability in [0, 1] (got {args.disable_prob})")
+    if args.disable_prob is not None and args.engine == "neat-python":
+        ap.error("--disable-prob: neat-python breeds by its own rules; only for --engine tables|objects")
     torch.set_num_threads(1)
     rows = []
     out = Path(args.out)
@@ -173,7 +191,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
-                       tuple(args.marks), args.first_seed, args.engine, args.config):
+                       tuple(args.marks), args.first_seed, args.engine, args.config, args.disable_prob):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             gens = f"{row['generation_reached']} (stopped)" if row["stopped_early"] else row["generations"]

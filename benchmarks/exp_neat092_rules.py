@@ -4,10 +4,14 @@
         [--generations 1000] [--marks 300] [--out runs/exp_neat092_RULE.json]
 
 neat-python 0.92 (the release of the published code's time) evolves the published experiment's
-R_min = 2 champions far above neat-python 2.0 and prosky's engines, which follow 2.0's rules
+R_min = 2 champions far above neat-python 2.0 and prosky's engines run by 2.0's rules
 (`bench_quality.py --engine neat-python` with 0.92 first on the path; benchmarks/MEASUREMENTS.md).
-Among the rules 2.0 changed, this swaps one into prosky's table engine for the run (a patch of
-`prosky.neat.tables.variation`, nothing else changes) and scores the champions as bench_quality does:
+Among the rules 2.0 changed, this swaps one into prosky's table engine for the run and scores the
+champions as bench_quality does. Every rule but `enabled` is a patch of `prosky.neat.tables.variation`
+for the run; `enabled` is the config's `enabled_crossover_disable_prob` (0 for the rules that take it,
+2.0's 0.75 for the others; the trainer's default for the published INI is 0 since this experiment):
+
+- `none`: neat-python 2.0's rules throughout.
 
 - `sources`: add-connection draws its source among every node gene (outputs included) and the
   inputs, as 0.92 does, instead of among the hidden nodes and the inputs; output -> output draws are
@@ -18,7 +22,7 @@ Among the rules 2.0 changed, this swaps one into prosky's table engine for the r
   `enabled` is the one attribute drawn 50/50 from either parent like any other, where 2.0 disables
   it with p = 0.75 whenever either parent's copy is disabled.
   `crossover-pairing` and `crossover-enabled` swap in one of those two halves only.
-- `all`: the three together.
+- `all`: the three together (sources, split-bias, crossover).
 """
 
 from __future__ import annotations
@@ -26,7 +30,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -106,36 +109,36 @@ def _matches_092(t, rows, other, distinct, slot, kind):
     return cells, at.reshape(-1)[cells]
 
 
-def crossover_092(t, rows, other, rng, other_rows=None, by_key=True, enabled_5050=True):
-    """`variation.crossover` with 0.92's pairing (`by_key`) and `enabled` rule (`enabled_5050`), the
-    same draws otherwise."""
+def crossover_092(t, rows, other, rng, other_rows=None, disable_prob=0.75):
+    """`variation.crossover` with 0.92's pairing by key, the same draws otherwise."""
     rows = _rows(t, rows)
     n = len(range(t.rows)[rows]) if isinstance(rows, slice) else len(rows)
     theirs = np.arange(n) if other_rows is None else np.asarray(other_rows, np.int64)
     distinct, slot = np.unique(theirs, return_inverse=True)
-    match = _matches_092 if by_key else variation._matches
-    cells, at = match(t, rows, other, distinct, slot, "c")
+    cells, at = _matches_092(t, rows, other, distinct, slot, "c")
     u = rng.random((3, len(cells)))
     their_w, their_en = other.c_w.reshape(-1)[at], other.c_en.reshape(-1)[at]
     _update_cells(t, "c_w", rows, cells, lambda w: np.where(u[0] <= 0.5, their_w, w))
 
     def cross_enabled(en: np.ndarray) -> np.ndarray:
-        pick = np.where(u[1] > 0.5, en, their_en)
-        return pick if enabled_5050 else np.where(en & their_en, en, pick & (u[2] >= 0.75))
+        pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= disable_prob)
+        return np.where(en & their_en, en, pick)
 
     _update_cells(t, "c_en", rows, cells, cross_enabled)
-    cells, at = match(t, rows, other, distinct, slot, "n")
+    cells, at = _matches_092(t, rows, other, distinct, slot, "n")
     un = rng.random((5, len(cells)))
     for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
         mixed, take = getattr(other, f).reshape(-1)[at], un[i] <= 0.5
         _update_cells(t, f, rows, cells, lambda mine, k=take, o=mixed: np.where(k, o, mine))
 
 
-RULES = {"sources": [("add_connection", add_connection_092)], "split-bias": [("add_node", add_node_092)],
-         "crossover": [("crossover", crossover_092)],
-         "crossover-pairing": [("crossover", partial(crossover_092, enabled_5050=False))],
-         "crossover-enabled": [("crossover", partial(crossover_092, by_key=False))]}
+RULES = {"none": [], "sources": [("add_connection", add_connection_092)],
+         "split-bias": [("add_node", add_node_092)], "crossover-pairing": [("crossover", crossover_092)],
+         "crossover-enabled": [], "crossover": [("crossover", crossover_092)]}
 RULES["all"] = [p for rule in list(RULES.values()) for p in rule]
+ENABLED_5050 = ("crossover-enabled", "crossover", "all")
+"""The rules with 0.92's `enabled` draw, now the config's `enabled_crossover_disable_prob = 0` (the
+others run at neat-python 2.0's 0.75)."""
 
 
 def main() -> None:
@@ -157,7 +160,9 @@ def main() -> None:
     out = Path(args.out or f"runs/exp_neat092_{args.rule}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
-    for row in bench_quality.run(args.rmin, args.seeds, args.generations, True, marks=tuple(args.marks)):
+    disable_prob = 0.0 if args.rule in ENABLED_5050 else 0.75
+    for row in bench_quality.run(args.rmin, args.seeds, args.generations, True, marks=tuple(args.marks),
+                                 disable_prob=disable_prob):
         row["rule_from_0.92"] = args.rule
         rows.append(row)
         print(f"{args.rule}: R_min {args.rmin}, generation {row['generations']}: {row['mean_gbps']:.2f} +- "

@@ -79,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--observation", default=None,
                       help="the networks' inputs (default: the scenario's; reference_code: the published "
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
-    neat.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
+    neat.add_argument("--config", default=None,
+                      help="neat-python INI, read as written (default: the published config, bred as the "
+                           "published code's neat-python 0.92 bred it: enabled_crossover_disable_prob = 0)")
     neat.add_argument("--engine", choices=("tables", "objects"), default="tables",
                       help="NEAT engine: gene tables bred with numpy (fast), or the object engine (the "
                            "reference, drawing random numbers as neat-python does); same rules, so a "

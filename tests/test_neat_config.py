@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from prosky.neat import Config, ConfigError
+from prosky.neat.sections import EXTENSION_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGED = REPO / "prosky" / "data" / "prosky-published.ini"
@@ -65,7 +66,7 @@ def test_values_match_neat_python_parse(path):
         for name, value in vars(section).items():
             if name in ("attrs", "input_key_tuple", "output_key_tuple", "connection_type",
                         "connection_fraction", "surer", "initial_connection", "structural_mutation_surer",
-                        "single_structural_mutation"):
+                        "single_structural_mutation", *EXTENSION_KEYS):  # (prosky's own keys)
                 continue
             expected = getattr(other, name)
             if isinstance(value, tuple):
@@ -147,6 +148,9 @@ BROKEN = [
      "DefaultReproduction", "survival_threshold", "(0, 1]"),
     ("duplicate key", lambda t: t.replace("[DefaultReproduction]\n", "[DefaultReproduction]\nelitism = 1\n"),
      "DefaultReproduction", "elitism", "twice"),
+    ("disable prob > 1",
+     lambda t: t.replace("[DefaultGenome]\n", "[DefaultGenome]\nenabled_crossover_disable_prob = 2\n"),
+     "DefaultGenome", "enabled_crossover_disable_prob", "[0, 1]"),
 ]
 
 
@@ -176,6 +180,19 @@ def test_optional_keys_take_neat_python_defaults(tmp_path):
     assert c.neat.no_fitness_termination is False
     assert c.genome.single_structural_mutation is False and c.genome.surer is False
     assert c.genome.weight_init_type == "gaussian" and c.genome.enabled_rate_to_true_add == 0.0
+    assert c.genome.enabled_crossover_disable_prob == 0.75  # neat-python 2.0's crossover rule
+
+
+def test_extension_key_is_read_and_written_only_off_its_default(tmp_path, published):
+    """`enabled_crossover_disable_prob` (prosky's, not neat-python's) round-trips; an INI written from a
+    config at the default leaves it out, so neat-python 2.0, which rejects unknown keys, still reads it."""
+    assert "enabled_crossover_disable_prob" not in published.to_ini_string()
+    text = _published_text().replace("[DefaultGenome]\n",
+                                     "[DefaultGenome]\nenabled_crossover_disable_prob = 0\n")
+    c = _load_text(tmp_path, text)
+    assert c.genome.enabled_crossover_disable_prob == 0.0
+    assert "enabled_crossover_disable_prob = 0.0" in c.to_ini_string()
+    assert Config.from_string(c.to_ini_string()) == c
 
 
 def test_overrides_are_validated(published):

@@ -104,7 +104,8 @@ def test_mutate_plan_optional_and_node_rules_skip_only_inert_attributes():
         assert ra.getstate() == rb.getstate() and ta == tb
 
 
-def reference_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: random.Random) -> None:
+def reference_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: random.Random,
+                        disable_prob: float = 0.75) -> None:
     if genome1 is genome2:
         child.nodes = {k: n.copy() for k, n in genome1.nodes.items()}
         child.connections = {k: c.copy() for k, c in genome1.connections.items()}
@@ -114,7 +115,7 @@ def reference_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: ra
     for key, c1 in p1.connections.items():
         c2 = by_innovation.get(c1.innovation)
         if c2 is not None and c2.key == key:
-            child.connections[key] = c1.crossover(c2, rng)
+            child.connections[key] = c1.crossover(c2, rng, disable_prob)
         else:
             child.connections[key] = c1.copy()
     for key, n1 in p1.nodes.items():
@@ -122,15 +123,16 @@ def reference_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: ra
         child.nodes[key] = n1.copy() if n2 is None else n1.crossover(n2, rng)
 
 
+@pytest.mark.parametrize("disable_prob", [0.75, 0.0])
 @pytest.mark.parametrize("path", [XOR, PUBLISHED])
-def test_inlined_crossover_equals_gene_crossover(path):
+def test_inlined_crossover_equals_gene_crossover(path, disable_prob):
     genomes = evolved_genomes(path)
     for i, a in enumerate(genomes):
         for b in (genomes[(3 * i + 1) % len(genomes)], a):
             fast, slow = Genome(0), Genome(0)
             r1, r2 = random.Random(i), random.Random(i)
-            configure_crossover(fast, a, b, r1)
-            reference_crossover(slow, a, b, r2)
+            configure_crossover(fast, a, b, r1, disable_prob)
+            reference_crossover(slow, a, b, r2, disable_prob)
             assert list(fast.connections.items()) == list(slow.connections.items())
             assert list(fast.nodes.items()) == list(slow.nodes.items())
             assert r1.getstate() == r2.getstate()

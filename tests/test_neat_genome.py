@@ -205,7 +205,10 @@ def test_crossover_aligns_by_innovation_and_takes_extras_from_fitter():
     assert seen_w == {1.0, -1.0} and seen_b == {1.0, -1.0}
 
 
-def test_crossover_attribute_choice_is_fifty_fifty_and_disable_rule():
+@pytest.mark.parametrize("disable_prob", [0.75, 0.0, 0.3])
+def test_crossover_attribute_choice_is_fifty_fifty_and_disable_rule(disable_prob):
+    """neat-python 2.0's rule (0.75, the default), 0.92's (0.0: `enabled` is drawn like any attribute)
+    and one in between."""
     a, b = Genome(1), Genome(2)
     a.nodes, b.nodes = {0: node(0)}, {0: node(0)}
     a.connections = {(-1, 0): conn(-1, 0, 1.0, innovation=1)}
@@ -215,13 +218,26 @@ def test_crossover_attribute_choice_is_fifty_fifty_and_disable_rule():
     n, from_a, disabled = 4000, 0, 0
     for _ in range(n):
         child = Genome(3)
-        configure_crossover(child, a, b, rng)
+        configure_crossover(child, a, b, rng, disable_prob)
         c = child.connections[(-1, 0)]
         from_a += c.weight == 1.0
         disabled += not c.enabled
     assert abs(from_a / n - 0.5) < 0.04
-    # P(disabled) = P(inherit False) + P(inherit True) * 0.75 = 0.5 + 0.375
-    assert abs(disabled / n - 0.875) < 0.03
+    # P(disabled) = P(inherit False) + P(inherit True) * disable_prob
+    assert abs(disabled / n - (0.5 + 0.5 * disable_prob)) < 0.03
+
+
+def test_crossover_of_two_enabled_genes_stays_enabled_whatever_the_disable_prob():
+    a, b = Genome(1), Genome(2)
+    a.nodes, b.nodes = {0: node(0)}, {0: node(0)}
+    a.connections = {(-1, 0): conn(-1, 0, 1.0, innovation=1)}
+    b.connections = {(-1, 0): conn(-1, 0, 2.0, innovation=1)}
+    a.fitness = b.fitness = 0.0
+    rng = random.Random(0)
+    for _ in range(200):
+        child = Genome(3)
+        configure_crossover(child, a, b, rng, 1.0)
+        assert child.connections[(-1, 0)].enabled
 
 
 # ---------------------------------------------------------------- mutations

@@ -170,7 +170,7 @@ def test_speciation_equals_species_set(threshold):
     assert len(ref.species) >= (2 if threshold < 3 else 1)
 
 
-def frequencies_of_crossover(p1, p2, n: int):
+def frequencies_of_crossover(p1, p2, n: int, disable_prob: float = 0.75):
     """Per connection key of the fitter parent: (share of weights from the other parent, share enabled),
     from n object-engine children and n table children."""
     cfg = make_config()
@@ -178,13 +178,14 @@ def frequencies_of_crossover(p1, p2, n: int):
     obj_w, obj_en = {}, {}
     for _ in range(n):
         child = type(p1)(0)
-        configure_crossover(child, p1, p2, rng)
+        configure_crossover(child, p1, p2, rng, disable_prob)
         for k, c in child.connections.items():
             obj_w[k] = obj_w.get(k, 0) + (c.weight == p2.connections[k].weight if k in p2.connections else 0)
             obj_en[k] = obj_en.get(k, 0) + c.enabled
     t = GeneTable.from_genomes([p1, p2], cfg.genome)
     kids = t.take(np.zeros(n, np.int64))
-    crossover(kids, slice(0, n), t, np.random.default_rng(0), other_rows=np.ones(n, np.int64))
+    crossover(kids, slice(0, n), t, np.random.default_rng(0), other_rows=np.ones(n, np.int64),
+              disable_prob=disable_prob)
     tab_w = dict.fromkeys(p1.connections, 0)
     tab_en = dict.fromkeys(p1.connections, 0)
     for r in range(n):
@@ -196,7 +197,9 @@ def frequencies_of_crossover(p1, p2, n: int):
     return obj_w, obj_en, tab_w, tab_en
 
 
-def test_crossover_frequencies_match_object_engine():
+@pytest.mark.parametrize("disable_prob", [0.75, 0.0])
+def test_crossover_frequencies_match_object_engine(disable_prob):
+    """neat-python 2.0's `enabled` rule (0.75) and 0.92's (0.0) alike."""
     pop = evolved_object_population(PUBLISHED, 4, 20)
     g = pop.ask()
     p1, p2 = g[0], g[1]
@@ -206,7 +209,7 @@ def test_crossover_frequencies_match_object_engine():
         c.enabled = False
     p1.fitness, p2.fitness = 1.0, 0.0
     n = 4000
-    obj_w, obj_en, tab_w, tab_en = frequencies_of_crossover(p1, p2, n)
+    obj_w, obj_en, tab_w, tab_en = frequencies_of_crossover(p1, p2, n, disable_prob)
     assert obj_w.keys() == tab_w.keys() == p1.connections.keys()
     tol = 5 * math.sqrt(0.25 / n) * n  # 5 standard errors of a share near 1/2
     shares = set()
@@ -214,7 +217,9 @@ def test_crossover_frequencies_match_object_engine():
         assert abs(obj_w[k] - tab_w[k]) <= tol, k
         assert abs(obj_en[k] - tab_en[k]) <= tol, k
         shares.add(round(tab_en[k] / n, 1))
-    assert {0.0, 0.1, 1.0} <= shares  # disabled in the fitter parent, in one parent, in neither
+    # disabled in both parents, in one parent (enabled with p = (1 - disable_prob) / 2), in neither
+    one = round((1 - disable_prob) / 2, 1)
+    assert {0.0, one, 1.0} <= shares
 
 
 def test_same_parent_twice_copies_it():
@@ -482,3 +487,25 @@ def test_rows_without_slots_still_breed():
     assert [len(t.genome(r, r).connections) for r in range(2)] == [0, 0]
     kids = t.take([0, 1, 1], spare=0)
     assert kids.c_rank.shape == (3, 1) and kids.n_rank.shape == (3, 1)
+
+
+def enabled_share(engine, disable_prob: float, generations: int = 25, seed: int = 3) -> float:
+    """Share of connection genes enabled after `generations` of random fitness, published config."""
+    cfg = Config.from_ini(PUBLISHED).with_overrides({
+        "NEAT": {"pop_size": 30, "no_fitness_termination": True},
+        "DefaultGenome": {"enabled_crossover_disable_prob": disable_prob}})
+    pop = engine(cfg, seed=seed)
+    r = random.Random(seed)
+    for _ in range(generations):
+        pop.tell([r.random() for _ in range(len(pop.ask()))])
+    genomes = pop.genomes() if isinstance(pop, TablePopulation) else list(pop.ask())
+    genes = [c.enabled for g in genomes for c in g.connections.values()]
+    return sum(genes) / len(genes)
+
+
+@pytest.mark.parametrize("engine", [TablePopulation, Population])
+def test_both_engines_follow_the_configured_enabled_rule(engine):
+    """0.92's rule (0) keeps far more genes enabled than 2.0's (0.75), where disabled copies spread
+    (measured ad hoc at 40 generations: 81% against 32%)."""
+    old, new = enabled_share(engine, 0.75), enabled_share(engine, 0.0)
+    assert new > old + 0.2, (old, new)

@@ -355,6 +355,18 @@ def test_resume_rejects_other_scenario(tmp_path):
         other.load_state(tmp_path / "ck.pkl")
 
 
+def test_default_config_breeds_as_the_published_code_and_an_ini_is_read_as_written(tmp_path):
+    from prosky.train.neat_trainer import PUBLISHED_INI
+
+    scn = presets.reference_code()
+    assert neat_config_for(scn).genome.enabled_crossover_disable_prob == 0.0  # neat-python 0.92's rule
+    assert neat_config_for(scn, PUBLISHED_INI).genome.enabled_crossover_disable_prob == 0.75  # 2.0's
+    written = tmp_path / "own.ini"
+    written.write_text(PUBLISHED_INI.read_text().replace(
+        "[DefaultGenome]\n", "[DefaultGenome]\nenabled_crossover_disable_prob = 0.5\n"))
+    assert neat_config_for(scn, written, pop_size=9).genome.enabled_crossover_disable_prob == 0.5
+
+
 def test_cli_run_writes_tensorboard_tags_and_portable_champion(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -371,6 +383,8 @@ def test_cli_run_writes_tensorboard_tags_and_portable_champion(tmp_path):
         assert tag in scalars, tag
         assert len(acc.Scalars(tag)) == 2
     assert "hyperparameters/text_summary" in acc.Tags()["tensors"]
+    text = acc.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert "|enabled_crossover_disable_prob|0.0|" in text, text
     # the champion loads with torch alone (prosky not importable) and gives the same actions
     champion = logdir / "champion.pt"
     obs = torch.randn(16, 11) * 20

@@ -8,6 +8,10 @@ in every section; lists split on any whitespace; ``no_fitness_termination`` may 
 and pop_size must be >= max(min_species_size, elitism). An omitted ``single_structural_mutation``
 reads as False: neat-python 2.0.0 returns the raw default string 'false' there, which is truthy,
 so it silently runs single-structural-mutation mode (and a truthy structural_mutation_surer).
+
+One key is prosky's own (``EXTENSION_KEYS``): [DefaultGenome] ``enabled_crossover_disable_prob``,
+whose default is neat-python 2.0's fixed rule. ``to_ini_string`` writes it only off that default, so
+neat-python reads every INI written from a config it could run.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from prosky.neat.sections import (
+    EXTENSION_KEYS,
     ConfigError,
     GenomeConfig,
     NeatConfig,
@@ -189,14 +194,15 @@ class Config:
         return self.with_overrides({_ATTR_TO_SECTION[k]: v for k, v in section_overrides.items()})
 
     def to_ini_string(self) -> str:
-        """The config as neat-python INI text (every key written explicitly)."""
+        """The config as neat-python INI text (every key written explicitly, but prosky's own keys
+        only off their default)."""
         lines = []
         for name, (attr, _) in SECTIONS.items():
             lines.append(f"[{name}]")
             section = getattr(self, attr)
             for f in dataclasses.fields(section):
                 value = getattr(section, f.name)
-                if value is None:
+                if value is None or (f.name in EXTENSION_KEYS and value == f.default):
                     continue
                 if isinstance(value, float) and math.isinf(value):
                     value = "inf" if value > 0 else "-inf"

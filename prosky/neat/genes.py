@@ -76,12 +76,14 @@ class ConnectionGene:
             d += 1.0
         return d * weight_coefficient
 
-    def crossover(self, other: ConnectionGene, rng: random.Random) -> ConnectionGene:
-        """Attributes 50/50; if either parent is disabled the child is disabled with p = 0.75."""
+    def crossover(self, other: ConnectionGene, rng: random.Random,
+                  disable_prob: float = 0.75) -> ConnectionGene:
+        """Attributes 50/50; if either parent is disabled the child is then disabled with p =
+        ``disable_prob`` (neat-python 2.0: 0.75; 0.92: 0, no extra rule)."""
         r = rng.random
         weight = self.weight if r() > 0.5 else other.weight
         enabled = self.enabled if r() > 0.5 else other.enabled
-        if (not self.enabled or not other.enabled) and r() < 0.75:
+        if (not self.enabled or not other.enabled) and r() < disable_prob:
             enabled = False
         return ConnectionGene(self.key, weight, enabled, self.innovation)
 

@@ -147,14 +147,17 @@ def configure_new(genome: Genome, config: GenomeConfig, tracker: InnovationTrack
         genome.connections[key] = new_connection(config, key, number, rng)
 
 
-def configure_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: random.Random) -> None:
+def configure_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: random.Random,
+                        disable_prob: float = 0.75) -> None:
     """Fill ``child`` from two evaluated parents, aligning connection genes by innovation number.
 
-    Matching genes (same innovation and key) mix attributes 50/50; disjoint and excess genes, and
-    node genes missing from the other parent, come from the fitter parent only (genome2 on a tie,
-    as neat-python). The same genome as both parents gives a copy without drawing random numbers
-    (neat-python draws, to the same effect). The child's connections are a subset of an acyclic
-    parent's, so it stays acyclic without neat-python's per-gene cycle check.
+    Matching genes (same innovation and key) mix attributes 50/50, and one disabled in either parent
+    is then disabled with p = ``disable_prob`` (the config's ``enabled_crossover_disable_prob``);
+    disjoint and excess genes, and node genes missing from the other parent, come from the fitter
+    parent only (genome2 on a tie, as neat-python). The same genome as both parents gives a copy
+    without drawing random numbers (neat-python draws, to the same effect). The child's connections
+    are a subset of an acyclic parent's, so it stays acyclic without neat-python's per-gene cycle
+    check.
     """
     if genome1 is genome2:  # same parent twice: the child is an exact copy, no draws needed
         child.nodes = {k: n.copy() for k, n in genome1.nodes.items()}
@@ -179,7 +182,7 @@ def configure_crossover(child: Genome, genome1: Genome, genome2: Genome, rng: ra
                 conns[key] = ConnectionGene(key, weight, True, c1.innovation)
             else:
                 enabled = c1.enabled if rand() > 0.5 else c2.enabled
-                if rand() < 0.75:
+                if rand() < disable_prob:
                     enabled = False
                 conns[key] = ConnectionGene(key, weight, enabled, c1.innovation)
         else:

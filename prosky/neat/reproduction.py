@@ -145,6 +145,7 @@ class Reproduction:
         elitism = self.config.elitism
         new_population: dict[int, Genome] = {}
         plan = MutationPlan.of(self.genome_config)
+        disable_prob = self.genome_config.enabled_crossover_disable_prob
         for s, spawn in spawns:
             spawn = max(spawn, elitism)
             old_members = list(s.members.items())
@@ -162,7 +163,7 @@ class Reproduction:
                 id1, parent1 = rng.choice(parents)
                 id2, parent2 = rng.choice(parents)
                 child = Genome(self._new_key())
-                configure_crossover(child, parent1, parent2, rng)
+                configure_crossover(child, parent1, parent2, rng, disable_prob)
                 mutate(child, self.genome_config, self.tracker, rng, plan)
                 new_population[child.key] = child
                 self.ancestors[child.key] = (id1, id2)

@@ -20,6 +20,8 @@ CONNECTIVITY = ("unconnected", "fs_neat_nohidden", "fs_neat", "fs_neat_hidden", 
 """Accepted ``initial_connection`` values (``partial*`` take a fraction: ``partial 0.5``)."""
 BOOL_WORDS = ("1", "on", "yes", "true", "0", "off", "no", "false")
 FLOAT_ATTRS = ("bias", "response", "time_constant", "weight")
+EXTENSION_KEYS = ("enabled_crossover_disable_prob",)
+"""prosky's own keys, which neat-python does not know: written to an INI only off their default."""
 
 
 class ConfigError(ValueError):
@@ -182,6 +184,11 @@ class GenomeConfig:
     """Extra redraw probability for disabled connections."""
     enabled_rate_to_false_add: float = 0.0
     """Extra redraw probability for enabled connections."""
+    enabled_crossover_disable_prob: float = 0.75
+    """prosky's key, not neat-python's: where either parent's copy of a connection gene is disabled,
+    the child's copy, drawn 50/50 from the parents', is then disabled with this probability. 0.75 is
+    neat-python 2.0's fixed rule; 0 is neat-python 0.92's (the published code's release), which draws
+    ``enabled`` like any other attribute."""
 
     def __post_init__(self) -> None:
         s = "DefaultGenome"

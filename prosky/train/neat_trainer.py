@@ -23,17 +23,25 @@ ENGINES = {"tables": TablePopulation, "objects": Population}
 stream follows neat-python's draw by draw). Same rules; a seed gives a different run in each."""
 
 PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
+PUBLISHED_CODE_RULES = {"enabled_crossover_disable_prob": 0.0}
+"""[DefaultGenome] values that make our engines breed as neat-python 0.92 (the only release of the
+published code's time) did where neat-python 2.0 changed the rule: crossover draws a gene's `enabled` 50/50 like any attribute,
+with no p = 0.75 disabling after it. At R_min = 2 that rule alone lifts the 10-seed mean from 28.95
+to 34.51 Gbit/s (benchmarks/MEASUREMENTS.md)."""
 
 
 def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size: int | None = None) -> Config:
-    """The NEAT config (default: the published INI) sized to the scenario's inputs and actions."""
+    """The NEAT config sized to the scenario's inputs and actions: ``ini`` read as written, or by
+    default the published INI with ``PUBLISHED_CODE_RULES``, as the published code ran it."""
     config = Config.from_ini(ini or PUBLISHED_INI)
-    overrides: dict = {}
+    overrides: dict = {"DefaultGenome": {}}
+    if ini is None:
+        overrides["DefaultGenome"].update(PUBLISHED_CODE_RULES)
     if config.genome.num_inputs != obs_dim(scenario) or config.genome.num_outputs != scenario.num_actions:
-        overrides["DefaultGenome"] = {"num_inputs": obs_dim(scenario), "num_outputs": scenario.num_actions}
+        overrides["DefaultGenome"].update(num_inputs=obs_dim(scenario), num_outputs=scenario.num_actions)
     if pop_size is not None:
         overrides["NEAT"] = {"pop_size": pop_size}
-    return config.with_overrides(overrides) if overrides else config
+    return config.with_overrides(overrides)
 
 
 class NeatTrainer:

@@ -75,6 +75,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                "generations": args.generations, "pop_size": config.neat.pop_size,
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
                "config": str(args.config or "published"), "engine": args.engine,
+               "enabled_crossover_disable_prob": config.genome.enabled_crossover_disable_prob,
                "device": str(device), "compile": use_compile, "processes": trainer.evaluator.processes,
                "episode_bound_gbps": bound, "kept_freed_memory": ",".join(kept) or "no"}
     for r in reporters:

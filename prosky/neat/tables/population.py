@@ -280,7 +280,8 @@ class TablePopulation(AskTellLoop):
         old_table = self.table
         # children first (a slice of whole rows, bred in place), then the elites and representatives
         t = old_table.take(fitter + [m.row for m in elites] + [self.reps[sid] for sid in sids])
-        crossover(t, slice(0, C), old_table, rng, other)  # children appear in fitter/other order
+        crossover(t, slice(0, C), old_table, rng, other,  # children appear in fitter/other order
+                  disable_prob=cfg.genome.enabled_crossover_disable_prob)
         mutate_structure(t, range(C), cfg.genome, self.innovation, rng)
         mutate_attributes(t, slice(0, C), cfg.genome, rng)
         # rows in the object engine's order (per species: elites, then children), representatives last;

@@ -132,13 +132,15 @@ def _update_cells(t: GeneTable, field: str, rows: slice | np.ndarray, cells: np.
 
 # ---- crossover ---------------------------------------------------------------------------------------
 def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.random.Generator,
-              other_rows: np.ndarray | None = None) -> None:
+              other_rows: np.ndarray | None = None, disable_prob: float = 0.75) -> None:
     """Cross rows ``rows`` of ``t`` (the fitter parents' copies; a slice or row indices) with rows
     ``other_rows`` of ``other`` (aligned with them; by default ``other``'s first rows), in place.
 
     ``configure_crossover``'s rules: a child has exactly the fitter parent's genes. Connection
     genes with the same key and innovation in both parents take each attribute from either with
-    p = 1/2, and end disabled with p = 0.75 if either parent's copy is disabled; node genes both
+    p = 1/2, and end disabled with p = ``disable_prob`` (the config's
+    ``enabled_crossover_disable_prob``, neat-python 2.0's 0.75 by default) if either parent's copy is
+    disabled; node genes both
     parents have mix attributes 50/50. ``other`` must rank keys as ``t`` does (both made by ``take``
     of one table, or ``t`` by ``take`` of ``other``, before new keys); the same genome as both
     parents gives a copy. Only the genes both parents hold are read and drawn for.
@@ -155,7 +157,7 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     _update_cells(t, "c_w", rows, cells, lambda w: np.where(u[0] <= 0.5, their_w, w))
 
     def cross_enabled(en: np.ndarray) -> np.ndarray:
-        pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= 0.75)
+        pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= disable_prob)
         return np.where(en & their_en, en, pick)
 
     _update_cells(t, "c_en", rows, cells, cross_enabled)
