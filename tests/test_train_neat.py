@@ -355,6 +355,15 @@ def test_resume_rejects_other_scenario(tmp_path):
         other.load_state(tmp_path / "ck.pkl")
 
 
+def test_resume_names_the_config_keys_that_differ(tmp_path):
+    scn, cfg = small(pop=8)
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
+    other = NeatTrainer(scn, cfg.replace(genome={"enabled_crossover_disable_prob": 0.75}), [0])
+    with pytest.raises(ValueError, match=r"--resume: .*\[DefaultGenome\] enabled_crossover_disable_prob: "
+                                         r"0\.0 -> 0\.75\)$"):
+        other.load_state(tmp_path / "ck.pkl")
+
+
 def test_default_config_breeds_as_the_published_code_and_an_ini_is_read_as_written(tmp_path):
     from prosky.train.neat_trainer import PUBLISHED_INI
 

@@ -193,6 +193,17 @@ class Config:
                               + ", ".join(_ATTR_TO_SECTION) + ")")
         return self.with_overrides({_ATTR_TO_SECTION[k]: v for k, v in section_overrides.items()})
 
+    def differences(self, other: Config) -> list[str]:
+        """``"[Section] key: mine -> theirs"`` for every key whose value differs from ``other``'s."""
+        out = []
+        for name, (attr, _) in SECTIONS.items():
+            mine, theirs = getattr(self, attr), getattr(other, attr)
+            for f in dataclasses.fields(mine):
+                a, b = getattr(mine, f.name), getattr(theirs, f.name)
+                if a != b:
+                    out.append(f"[{name}] {f.name}: {_format(a)} -> {_format(b)}")
+        return out
+
     def to_ini_string(self) -> str:
         """The config as neat-python INI text (every key written explicitly, but prosky's own keys
         only off their default)."""

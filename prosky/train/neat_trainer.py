@@ -25,9 +25,9 @@ stream follows neat-python's draw by draw). Same rules; a seed gives a different
 PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
 PUBLISHED_CODE_RULES = {"enabled_crossover_disable_prob": 0.0}
 """[DefaultGenome] values that make our engines breed as neat-python 0.92 (the only release of the
-published code's time) did where neat-python 2.0 changed the rule: crossover draws a gene's `enabled` 50/50 like any attribute,
-with no p = 0.75 disabling after it. At R_min = 2 that rule alone lifts the 10-seed mean from 28.95
-to 34.51 Gbit/s (benchmarks/MEASUREMENTS.md)."""
+published code's time) did where neat-python 2.0 changed the rule: crossover draws a gene's `enabled`
+50/50 like any attribute, with no p = 0.75 disabling after it. At R_min = 2 that rule alone lifts the
+10-seed mean from 28.95 to 34.51 Gbit/s (benchmarks/MEASUREMENTS.md)."""
 
 
 def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size: int | None = None) -> Config:
@@ -196,7 +196,9 @@ class NeatTrainer:
             raise ValueError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
                              f"--engine {self.engine}")
         if state["populations"][0].config != self.config:
-            raise ValueError("--resume: the checkpoint's NEAT config (--config / --pop-size) differs")
+            diff = "; ".join(state["populations"][0].config.differences(self.config))
+            raise ValueError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs from "
+                             f"this run's (checkpoint -> this run: {diff})")
         same_layouts = (state.get("layouts") is None) == (self.layouts is None) and (
             self.layouts is None or torch.equal(state["layouts"], self.layouts))
         if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds \
