@@ -13,9 +13,10 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   (`math`, the faster and so the stricter baseline) and numpy (the published code's style). Timed over
   --np-generations generations (about 1.4 s each), split into the evaluation loop and the rest
   (reproduction + speciation), and extrapolated linearly to 1000 generations. The published config's
-  deletions shrink the genomes over a run (352 connections at first, about a dozen by generation 1000 in
-  ours), so that overstates neat-python's whole run; the loop is also timed once on copies of its
-  population pruned to --late-conns connections, which brackets it from below.
+  deletions shrink the genomes over a run (352 connections at first; by generation 1000 in ours about a
+  dozen under neat-python 2.0's crossover rule, some 260 under 0.92's, the trainer's default), so that
+  overstates neat-python's whole run; the loop is also timed once on copies of its population pruned
+  to --late-conns connections (default: our last generation's mean), which brackets it from below.
 - ours: `NeatTrainer(presets.reference_code(), neat_config_for(scn), [0], compile=True, engine=E)` for
   each NEAT engine E of --engines (tables: the gene-table engine, the default; objects: the reference
   object engine) and each evaluation process count of --processes (0: the library's default, 2 on a
@@ -364,10 +365,10 @@ def markdown(res: dict) -> str:
             lines.append(f"- ours {name}: 1000-generation run {x['ours_1000_s']:.1f} s ({how}); "
                          f"~{v['target_s']:.0f} s target {'MET' if x['target_met'] else 'NOT met'}")
     lines.append(f"- {m['note']}; ratios are against the plain-float (math) env baseline. The published "
-                 "config's deletions shrink genomes over a run (ours end near a dozen connections), so the "
-                 "early-generation extrapolation overstates neat-python's run and the pruned late-size row "
-                 "understates it. neat-python 2.0.0 reads the INI's missing single_structural_mutation as "
-                 "the truthy string 'false'.")
+                 "config's deletions shrink genomes over a run (ours to the last generation's size in the "
+                 "table), so the early-generation extrapolation overstates neat-python's run and the pruned "
+                 "late-size row understates it. neat-python 2.0.0 reads the INI's missing "
+                 "single_structural_mutation as the truthy string 'false'.")
     return "\n".join(lines)
 
 
