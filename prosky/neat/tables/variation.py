@@ -139,11 +139,11 @@ def crossover(t: GeneTable, rows: slice | np.ndarray, other: GeneTable, rng: np.
     ``configure_crossover``'s rules: a child has exactly the fitter parent's genes. Connection
     genes with the same key and innovation in both parents take each attribute from either with
     p = 1/2, and end disabled with p = ``disable_prob`` (the config's
-    ``enabled_crossover_disable_prob``, neat-python 2.0's 0.75 by default) if either parent's copy is
-    disabled; node genes both
-    parents have mix attributes 50/50. ``other`` must rank keys as ``t`` does (both made by ``take``
-    of one table, or ``t`` by ``take`` of ``other``, before new keys); the same genome as both
-    parents gives a copy. Only the genes both parents hold are read and drawn for.
+    ``enabled_crossover_disable_prob``, neat-python 2.0's 0.75 by default) if either parent's copy
+    is disabled; node genes both parents have mix attributes 50/50. ``other`` must rank keys as
+    ``t`` does (both made by ``take`` of one table, or ``t`` by ``take`` of ``other``, before new
+    keys); the same genome as both parents gives a copy. Only the genes both parents hold are read
+    and drawn for.
     """
     rows = _rows(t, rows)
     n = len(range(t.rows)[rows]) if isinstance(rows, slice) else len(rows)
