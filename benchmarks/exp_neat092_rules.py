@@ -38,7 +38,6 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_quality  # noqa: E402
 
-from prosky.neat.tables import population as tables_population  # noqa: E402
 from prosky.neat.tables import variation  # noqa: E402
 from prosky.neat.tables.variation import (  # noqa: E402
     RowNodes,
@@ -46,9 +45,7 @@ from prosky.neat.tables.variation import (  # noqa: E402
     _new_node,
     _outputs,
     _row_nodes,
-    _rows,
     _set_connection,
-    _update_cells,
     bool_init,
     conn_index,
     float_init,
@@ -101,7 +98,8 @@ def add_node_092(t, row, config, tracker, rng):
 
 
 def _matches_092(t, rows, other, distinct, slot, kind):
-    """`variation._matches` pairing connection genes by key alone."""
+    """`variation._matches` pairing connection genes by key alone (`variation.crossover`, its only
+    caller, then crosses as 0.92 pairs)."""
     block = getattr(t, f"{kind}_rank")[rows]
     index = conn_index(other, distinct) if kind == "c" else variation.node_index(other, distinct)
     at = index.cells(slot[:, None], block)
@@ -109,32 +107,9 @@ def _matches_092(t, rows, other, distinct, slot, kind):
     return cells, at.reshape(-1)[cells]
 
 
-def crossover_092(t, rows, other, rng, other_rows=None, disable_prob=0.75):
-    """`variation.crossover` with 0.92's pairing by key, the same draws otherwise."""
-    rows = _rows(t, rows)
-    n = len(range(t.rows)[rows]) if isinstance(rows, slice) else len(rows)
-    theirs = np.arange(n) if other_rows is None else np.asarray(other_rows, np.int64)
-    distinct, slot = np.unique(theirs, return_inverse=True)
-    cells, at = _matches_092(t, rows, other, distinct, slot, "c")
-    u = rng.random((3, len(cells)))
-    their_w, their_en = other.c_w.reshape(-1)[at], other.c_en.reshape(-1)[at]
-    _update_cells(t, "c_w", rows, cells, lambda w: np.where(u[0] <= 0.5, their_w, w))
-
-    def cross_enabled(en: np.ndarray) -> np.ndarray:
-        pick = np.where(u[1] > 0.5, en, their_en) & (u[2] >= disable_prob)
-        return np.where(en & their_en, en, pick)
-
-    _update_cells(t, "c_en", rows, cells, cross_enabled)
-    cells, at = _matches_092(t, rows, other, distinct, slot, "n")
-    un = rng.random((5, len(cells)))
-    for i, f in enumerate(("n_bias", "n_resp", "n_act", "n_agg", "n_tc")):
-        mixed, take = getattr(other, f).reshape(-1)[at], un[i] <= 0.5
-        _update_cells(t, f, rows, cells, lambda mine, k=take, o=mixed: np.where(k, o, mine))
-
-
 RULES = {"none": [], "sources": [("add_connection", add_connection_092)],
-         "split-bias": [("add_node", add_node_092)], "crossover-pairing": [("crossover", crossover_092)],
-         "crossover-enabled": [], "crossover": [("crossover", crossover_092)]}
+         "split-bias": [("add_node", add_node_092)], "crossover-pairing": [("_matches", _matches_092)],
+         "crossover-enabled": [], "crossover": [("_matches", _matches_092)]}
 RULES["all"] = [p for rule in list(RULES.values()) for p in rule]
 ENABLED_5050 = ("crossover-enabled", "crossover", "all")
 """The rules with 0.92's `enabled` draw, now the config's `enabled_crossover_disable_prob = 0` (the
@@ -153,10 +128,8 @@ def main() -> None:
     if args.seeds < 1 or args.generations < 1:
         ap.error("--seeds and --generations must be >= 1")
     torch.set_num_threads(1)
-    for name, patch in RULES[args.rule]:  # looked up in their modules at each call
+    for name, patch in RULES[args.rule]:  # looked up in variation's globals at each call
         setattr(variation, name, patch)
-        if name == "crossover":
-            tables_population.crossover = patch  # imported by name there
     out = Path(args.out or f"runs/exp_neat092_{args.rule}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
