@@ -8,8 +8,9 @@ R_min = 2 champions far above neat-python 2.0 and prosky's engines run by 2.0's 
 (`bench_quality.py --engine neat-python` with 0.92 first on the path; benchmarks/MEASUREMENTS.md).
 Among the rules 2.0 changed, this swaps one into prosky's table engine for the run and scores the
 champions as bench_quality does. The breeding rules but `enabled` are patches of
-`prosky.neat.tables.variation` for the run (`feed-forward` patches the evaluation instead); `enabled` is the config's `enabled_crossover_disable_prob` (0 for the rules that take it,
-2.0's 0.75 for the others; the trainer's default for the published INI is 0 since this experiment):
+`prosky.neat.tables.variation` for the run (`feed-forward` patches the evaluation instead); `enabled`
+is the config's `enabled_crossover_disable_prob` (0 for the rules that take it, 2.0's 0.75 for the
+others; the trainer's default for the published INI is 0 since this experiment):
 
 - `none`: neat-python 2.0's rules throughout.
 
