@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -54,8 +55,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
-    p.add_argument("--layout-seed", type=int, default=0,
-                   help="layout seed (random_layout, and train neat --random-layouts)")
+    p.add_argument("--layout-seed", type=int, default=None,
+                   help="layout seed (random_layout, and train neat --random-layouts; default 0)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
     p.add_argument("--threads", type=positive_int, default=1,
                    help="torch intra-op threads (1 is fastest for the small per-step ops here)")
@@ -80,8 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="the networks' inputs (default: the scenario's; reference_code: the published "
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
     neat.add_argument("--config", default=None,
-                      help="neat-python INI, read as written (default: the published config, bred as the "
-                           "published code's neat-python 0.92 bred it: enabled_crossover_disable_prob = 0)")
+                      help="neat-python INI, read as written but for num_inputs / num_outputs, which "
+                           "the scenario sets (default: the published config, bred as the published code's "
+                           "neat-python 0.92 bred it: enabled_crossover_disable_prob = 0)")
     neat.add_argument("--engine", choices=("tables", "objects"), default="tables",
                       help="NEAT engine: gene tables bred with numpy (fast), or the object engine (the "
                            "reference, drawing random numbers as neat-python does); same rules, so a "
@@ -90,12 +92,15 @@ def build_parser() -> argparse.ArgumentParser:
                       help="E envs per genome; fitness is the mean over them")
     neat.add_argument("--random-layouts", action="store_true",
                       help="give each of the E envs its own random user layout (seeded by --layout-seed)")
-    neat.add_argument("--logdir", default=None, help="default runs/<scenario>__neat__<seed>__<time>")
+    neat.add_argument("--logdir", default=None,
+                      help="a new folder, or the folder of the run that --resume continues (default "
+                           "runs/<scenario>__neat__<seed>__<time>)")
     neat.add_argument("--checkpoint-every", type=nonneg_int, default=100, help="0: only at the end")
     neat.add_argument("--resume", default=None, help="a checkpoint file written by an earlier run")
     neat.add_argument("--compile", choices=("auto", "on", "off"), default="auto",
                       help="torch.compile the fused evaluation (auto: on from 50 generations, where "
-                           "the seconds it takes to compile pay off)")
+                           "the seconds it takes to compile pay off; a resumed run keeps its checkpoint's "
+                           "mode, since the two round float32 differently)")
     neat.add_argument("--processes", type=positive_int, default=None,
                       help="processes of the compiled CPU evaluation (default: 2 from 100 genomes with 2 "
                            "usable cores and --threads 1, else 1); the numbers do not depend on it")
@@ -131,17 +136,23 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
         overrides["rmin"] = args.rmin
     if getattr(args, "observation", None) is not None:
         overrides["observation"] = args.observation
+    name = name or args.scenario
+    if base is None and name not in presets.PRESETS:
+        raise CliError(f"argument --scenario: unknown scenario {name!r}; known: {sorted(presets.PRESETS)}")
+    layouts = name == "random_layout" and base is None
+    if args.num_users is not None and not layouts:
+        raise CliError("argument --num-users: only the random_layout scenario takes it"
+                       + (" (give --scenario random_layout)" if base is not None else ""))
+    if args.layout_seed is not None and not (layouts or getattr(args, "random_layouts", False)):
+        raise CliError("argument --layout-seed: only the random_layout scenario"
+                       + (" and train neat --random-layouts" if hasattr(args, "random_layouts") else "")
+                       + " take it")
     try:
         if base is not None:
             return base.replace(**overrides)
-        name = name or args.scenario
         if name == "random_layout":
-            return presets.random_layout(seed=args.layout_seed, num_users=args.num_users or 4, **overrides)
-        if args.num_users is not None:
-            raise CliError("argument --num-users: only the random_layout scenario takes it")
-        if name not in presets.PRESETS:
-            known = sorted(presets.PRESETS)
-            raise CliError(f"argument --scenario: unknown scenario {name!r}; known: {known}")
+            return presets.random_layout(seed=args.layout_seed or 0, num_users=args.num_users or 4,
+                                         **overrides)
         return presets.get(name, **overrides)
     except ValueError as e:
         raise CliError(_name_option(str(e))) from e
@@ -160,9 +171,25 @@ def _device(text: str):
         dev = torch.device(text)
     except RuntimeError as e:
         raise CliError(f"argument --device: {e}") from e
+    if dev.type not in ("cpu", "cuda"):
+        raise CliError(f"argument --device: {text!r} is a {dev.type} device; prosky runs on cpu or cuda")
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise CliError("argument --device: CUDA is not available on this machine")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise CliError(f"argument --device: {text!r}, but this machine has {torch.cuda.device_count()} "
+                       "CUDA device(s)")
     return dev
+
+
+def _check_writable(path: Path, option: str) -> None:
+    """CliError naming `option` unless a file can be written at `path` (before any work is done)."""
+    if path.is_dir():
+        raise CliError(f"argument {option}: {path} is a folder; give a file name")
+    parent = path.parent
+    if not parent.is_dir():
+        raise CliError(f"argument {option}: cannot write {path}: no folder {parent}")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CliError(f"argument {option}: cannot write {path}: folder {parent} is not writable")
 
 
 def cmd_evaluate(args: argparse.Namespace) -> dict:
@@ -171,6 +198,9 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
     device = _device(args.device)
     if args.what == "model":
         from .train.evaluate import ScenarioMismatch, evaluate_champion
+
+        if args.trace is not None:
+            _check_writable(Path(args.trace), "--trace")
 
         def scenario(stored):
             return scenario_from_args(args, base=None if args.scenario else stored)
@@ -204,9 +234,8 @@ def cmd_train(args: argparse.Namespace) -> dict:
     try:
         return train_neat_from_args(args, scenario_from_args, _device(args.device))
     except (FileNotFoundError, ValueError) as e:
-        raise CliError(str(e)) from e
-    except OSError as e:
-        raise CliError(f"argument --logdir: cannot write there ({e})") from e
+        msg = str(e)
+        raise CliError(f"argument {msg}" if msg.startswith("--") else msg) from e
 
 
 def cmd_bench(args: argparse.Namespace) -> dict:
@@ -261,6 +290,8 @@ def main(argv: list[str] | None = None) -> int:
         out = handlers[args.command](args)
     except CliError as e:
         parser.exit(2, f"prosky: error: {e}\n")
+    except OSError as e:  # not an argument's fault (a full disk, a dead worker): no traceback, exit 1
+        parser.exit(1, f"prosky: error: {e}\n")
     except RunStopped as e:  # the summary of what was done still goes out, then a non-zero exit
         out, stopped = e.out, str(e)
     if args.json:

@@ -77,8 +77,41 @@ def test_bad_arguments_exit_2_and_name_the_argument(args, names, tmp_path):
             pytest.skip("this machine has CUDA")
     p = prosky(*args, "--json", check=False, cwd=tmp_path)
     assert p.returncode == 2, (p.stdout, p.stderr)
-    assert names in p.stderr
+    assert f"error: argument {names}" in p.stderr, p.stderr
     assert p.stdout == ""
+    assert not list(tmp_path.rglob("*")), "a failed command left files behind"
+
+
+def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
+    """`prosky.cli.main(argv)` in this process (faster than a subprocess): (exit status, stdout, stderr)."""
+    from prosky.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("args, names", [
+    (("evaluate", "soa", "--device", "meta"), "--device"),
+    (("train", "neat", "--device", "meta", "--generations", "1"), "--device"),
+    (("train", "neat", "--pop-size", "1", "--generations", "1"), "--pop-size"),
+    (("train", "neat", "--seed", "-1", "--generations", "1"), "--seed"),
+    (("train", "neat", "--seed", str(2**64), "--generations", "1"), "--seed"),
+    (("evaluate", "soa", "--layout-seed", "3"), "--layout-seed"),
+    (("train", "neat", "--layout-seed", "3", "--generations", "1"), "--layout-seed"),
+    (("evaluate", "soa", "--scenario", "nowhere", "--num-users", "3"), "--scenario"),
+    (("evaluate", "oracle", "--scenario", "random_layout", "--num-users", "17"), "--num-users"),
+    (("train", "neat", "--logdir", "/proc/prosky-test/run", "--generations", "1", "--pop-size", "4"),
+     "--logdir"),
+])
+def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(list(args) + ["--json"], capsys)
+    assert code == 2 and out == "", (out, err)
+    assert f"error: argument {names}" in err, err
     assert not list(tmp_path.rglob("*")), "a failed command left files behind"
 
 
@@ -96,7 +129,7 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["file", "junk.pkl"]
 
 
-def test_resume_continues_to_the_same_result(tmp_path):
+def test_resume_continues_to_the_same_result(tmp_path, capsys):
     common = ("train", "neat", "--pop-size", "8", "--seed", "3", "--compile", "off", "--no-progress",
               "--json")
     straight = last_json(prosky(*common, "--generations", "4", "--logdir", str(tmp_path / "a")))
@@ -111,6 +144,32 @@ def test_resume_continues_to_the_same_result(tmp_path):
     other = prosky(*common, "--generations", "4", "--resume", ck, "--envs-per-genome", "2",
                    "--logdir", str(tmp_path / "e"), check=False)
     assert other.returncode == 2 and "envs per genome" in other.stderr
+    # the checkpoint's generations were evaluated eagerly: a compiled continuation would not be that run
+    compiled = ["on" if a == "off" else a for a in common]
+    resume = ["--generations", "4", "--resume", ck, "--logdir"]
+    code, _, err = run_main([*compiled, *resume, str(tmp_path / "f")], capsys)
+    assert code == 2 and "error: argument --compile: the checkpoint's generations were evaluated eagerly" \
+        in err, err
+    # a folder that holds a run takes no other run, but continues its own
+    code, _, err = run_main([*common, "--generations", "4", "--logdir", str(tmp_path / "b")], capsys)
+    assert code == 2 and "error: argument --logdir:" in err, err
+    assert "already holds a run (checkpoint.pkl, champion.pt, champion.png, events.out." in err
+    code, out, err = run_main([*common, *resume, str(tmp_path / "b")], capsys)
+    there = json.loads(out.strip().splitlines()[-1])
+    assert code == 0 and there["fitness"] == straight["fitness"] and there["checkpoint"] == ck
+    assert len(list((tmp_path / "b").glob("events.out.tfevents.*"))) == 2
+    assert not {"d", "e", "f"} & {p.name for p in tmp_path.iterdir()}, "refused runs left folders"
+
+
+def test_compile_auto_follows_a_resumed_checkpoint():
+    from prosky.train.run_neat import compile_mode
+
+    assert compile_mode("auto", 49) is False and compile_mode("auto", 50) is True
+    assert compile_mode("auto", 1000, {"compile": False}) is False
+    assert compile_mode("auto", 10, {"compile": True}) is True
+    assert compile_mode("auto", 1000, {}) is True  # a checkpoint from before the mode was recorded
+    assert compile_mode("on", 10, {"compile": False}) is True  # explicit: the trainer then refuses
+    assert compile_mode("off", 1000) is False
 
 
 def test_bench_runs():
@@ -143,6 +202,33 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     bad = prosky("evaluate", "model", str(champion), "--scenario", "paper", check=False)
     assert bad.returncode == 2 and "--scenario" in bad.stderr
     assert oct(champion.stat().st_mode & 0o777) != oct(0o600), "champion should not be owner-only"
+
+
+def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_path, capsys):
+    import warnings
+
+    import torch
+
+    code, out, err = run_main(["train", "neat", "--generations", "1", "--pop-size", "4", "--compile", "off",
+                               "--no-progress", "--logdir", str(tmp_path / "run"), "--json"], capsys)
+    assert code == 0, err
+    champion = json.loads(out.strip().splitlines()[-1])["champion"]
+    # options the stored scenario cannot take, and a trace that cannot be written, name their option
+    for extra, name in ((("--num-users", "6"), "--num-users"), (("--layout-seed", "2"), "--layout-seed"),
+                        (("--trace", str(tmp_path)), "--trace"),
+                        (("--trace", str(tmp_path / "no" / "t.json")), "--trace")):
+        code, out, err = run_main(["evaluate", "model", champion, *extra, "--json"], capsys)
+        assert code == 2 and f"error: argument {name}:" in err and out == "", err
+    # a damaged prosky.json is named as such
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        module = torch.jit.load(champion)
+        for blob, flaw in (("{not json", "prosky.json is not valid JSON"), ("{}", "has no 'format'"),
+                           (json.dumps({"format": "prosky-champion/1"}), "lacks 'scenario'")):
+            damaged = tmp_path / "damaged.pt"
+            torch.jit.save(module, str(damaged), _extra_files={"prosky.json": blob})
+            code, out, err = run_main(["evaluate", "model", str(damaged), "--json"], capsys)
+            assert code == 2 and "error: argument champion:" in err and flaw in err, err
 
 
 def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):

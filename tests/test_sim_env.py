@@ -127,6 +127,7 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
     (lambda: presets.paper(rmin=math.nan), "rmin"),
     (lambda: presets.paper(users=()), "users"),
     (lambda: presets.random_layout(num_users=0), "num_users"),
+    (lambda: presets.random_layout(num_users=17), "users: at most 16"),
     (lambda: presets.paper(users=((0.0, 0.0), (60.0, 0.0))), "users"),
     (lambda: presets.reference_code(users=((-1.0, 5.0),)), "users"),
     (lambda: presets.paper(users=((0.0, 0.0, 1.0),)), "users"),
@@ -141,6 +142,11 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
 def test_bad_scenario_or_env_raises_naming_field(make, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make()
+
+
+def test_sixteen_users_are_the_most() -> None:
+    scn = presets.random_layout(num_users=16)
+    assert scn.num_pairs == 8 and scn.num_actions == 2048
 
 
 @pytest.mark.parametrize("users", [

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
+import re
 import signal
 import subprocess
 import sys
@@ -351,8 +353,43 @@ def test_resume_rejects_other_scenario(tmp_path):
     t = NeatTrainer(scn, cfg, [0])
     t.run(1, checkpoint_path=tmp_path / "ck.pkl")
     other = NeatTrainer(scn.replace(rmin=1.0), cfg, [0])
-    with pytest.raises(ValueError, match="--resume"):
+    with pytest.raises(ValueError, match=r"--resume: .*\(checkpoint -> this run: scenario rmin: 0\.0 -> "
+                                         r"1\.0\)"):
         other.load_state(tmp_path / "ck.pkl")
+    with pytest.raises(ValueError, match=r"seeds \(--seed / --seeds\): \[0\] -> \[1\]"):
+        NeatTrainer(scn, cfg, [1]).load_state(tmp_path / "ck.pkl")
+
+
+def test_checkpoint_records_the_evaluation_mode_and_what_was_written(tmp_path):
+    scn, cfg = small(pop=8)
+    t = NeatTrainer(scn, cfg, [0])
+    assert t.last_checkpoint is None
+    t.run(1, checkpoint_path=tmp_path / "ck.pkl")
+    assert t.last_checkpoint == tmp_path / "ck.pkl"
+    compiled = NeatTrainer(scn, cfg, [0], compile=True)  # compiles nothing until it evaluates
+    with pytest.raises(ValueError, match="--compile: the checkpoint's generations were evaluated eagerly"):
+        compiled.load_state(tmp_path / "ck.pkl")
+
+
+def test_damaged_checkpoints_are_named(tmp_path):
+    from prosky.train.neat_trainer import read_checkpoint
+
+    scn, cfg = small(pop=8)
+    bad = tmp_path / "bad.pkl"
+    for state, flaw in (({"populations": 1}, "is a damaged checkpoint (no scenario, seeds,"),
+                        ({"populations": [], **{k: 0 for k in ("scenario", "seeds", "envs_per_genome",
+                                                               "env_steps", "history", "env_rng")}},
+                         "is a damaged checkpoint (no populations)"),
+                        ([1, 2], "is not a prosky training checkpoint"),
+                        (b"junk", "is not a readable checkpoint")):
+        bad.write_bytes(state if isinstance(state, bytes) else pickle.dumps(state))
+        with pytest.raises(ValueError) as e:
+            read_checkpoint(bad)
+        assert str(e.value).startswith(f"--resume: {bad} {flaw}"), str(e.value)
+        with pytest.raises(ValueError, match=re.escape(flaw)):
+            NeatTrainer(scn, cfg, [0]).load_state(bad)
+    with pytest.raises(FileNotFoundError, match="--resume: no checkpoint"):
+        read_checkpoint(tmp_path / "none.pkl")
 
 
 def test_resume_names_the_config_keys_that_differ(tmp_path):

@@ -3,8 +3,11 @@
 ``compile_genome`` builds the enabled connections as a networkx DiGraph, keeps the nodes that feed
 an output, and evaluates ``networkx.topological_generations`` layer by layer; every node is
 ``act(bias + response * agg(w * x))`` with neat-python 2.0.0's definitions, so outputs match the
-per-node reference ``prosky.neat.activate``. The module scripts and traces; a saved TorchScript file
-needs only torch to load. ``compile_population`` (in ``compile_population.py``) batches P genomes.
+per-node reference ``prosky.neat.activate``, but for one case that random weights never meet: maxabs
+over inputs of exactly equal magnitude and opposite sign gives the positive one, where the reference
+(as neat-python's ``max(key=abs)``) gives the first in connection order. The module scripts and traces;
+a saved TorchScript file needs only torch to load. ``compile_population`` (in ``compile_population.py``)
+batches P genomes.
 """
 
 from typing import Any

@@ -13,6 +13,10 @@ REWARDS = ("paper", "reference_code")
 OBSERVATIONS = ("paper", "reference_code")
 #: Transmit powers the simulator accepts, dBm: the EE sweep's -20..80 with margin.
 POWER_DBM_RANGE = (-100.0, 100.0)
+#: Most users a scenario takes: 8 clusters, 2,048 actions. `prosky evaluate oracle --scenario
+#: random_layout --num-users N` took 10.7 s and 0.68 GB here at N = 16, 19.6 s and 1.35 GB at 17 (one
+#: more cluster); 40 users would need 8 * 2^20 actions.
+MAX_USERS = 16
 
 
 @dataclass(frozen=True)
@@ -227,6 +231,10 @@ def _validate(s: Scenario) -> None:
             raise ValueError(f"{name}: must be an integer >= 1, got {v!r}")
     if len(s.users) < 1:
         raise ValueError("users: need at least one user")
+    if len(s.users) > MAX_USERS:
+        k = MAX_USERS // 2
+        raise ValueError(f"users: at most {MAX_USERS} ({k} clusters, {8 * 2**k} actions; the action set and "
+                         f"the oracle's search grow as 2^clusters), got {len(s.users)}")
     for i, (x, y) in enumerate(s.users):
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"users: user {i} has a non-finite position ({x}, {y})")

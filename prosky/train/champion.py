@@ -56,7 +56,26 @@ def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.ji
         raise ValueError(f"champion: {path} is not a TorchScript file ({e.__class__.__name__})") from e
     if not extra[META_FILE]:
         raise ValueError(f"champion: {path} has no {META_FILE}; not a prosky champion")
-    return module, json.loads(extra[META_FILE])
+    return module, _check_meta(extra[META_FILE], path)
+
+
+def _check_meta(text: str, path: Path) -> dict:
+    """The champion's parsed `prosky.json`; a ValueError naming the file and the flaw if it is damaged."""
+    where = f"champion: {path}'s {META_FILE}"
+    try:
+        meta = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{where} is not valid JSON ({e})") from e
+    if not isinstance(meta, dict) or not str(meta.get("format", "")).startswith("prosky-champion/"):
+        raise ValueError(f"{where} has no 'format': 'prosky-champion/...' entry; not a prosky champion")
+    for key, sub in (("scenario", None), ("observation", "dim"), ("actions", "n_actions")):
+        if not isinstance(meta.get(key), dict) or (sub and sub not in meta[key]):
+            raise ValueError(f"{where} lacks {key!r}" + (f" with {sub!r}" if sub else ""))
+    try:
+        Scenario.from_dict(meta["scenario"])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where} holds an unreadable scenario ({e})") from e
+    return meta
 
 
 def draw_topology(genome, config, path: str | Path, title: str = "",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import pickle
 import time
@@ -81,6 +82,8 @@ class NeatTrainer:
         self.reporters = list(reporters or [])
         self.env_steps = 0
         self.history: list[dict] = []
+        self.last_checkpoint: Path | None = None
+        """The checkpoint this trainer last wrote (None before its first `save`)."""
 
     @property
     def generation(self) -> int:
@@ -170,24 +173,20 @@ class NeatTrainer:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Atomically write the populations (with RNG state), env seed and history."""
+        """Atomically write the populations (with RNG state), env seed, history and evaluation mode."""
         state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
                  "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
                  "history": self.history, "env_rng": self.env.generator.get_state(),
-                 "populations": self.populations, "layouts": self.layouts}
-        return write_atomic(path, lambda p: p.write_bytes(pickle.dumps(state)))
+                 "populations": self.populations, "layouts": self.layouts,
+                 "compile": self.evaluator.compile}
+        self.last_checkpoint = write_atomic(path, lambda p: p.write_bytes(pickle.dumps(state)))
+        return self.last_checkpoint
 
-    def load_state(self, path: str | Path) -> None:
-        """Continue from a checkpoint written by `save` (scenario and seeds must match)."""
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"--resume: no checkpoint at {path}")
-        try:  # a checkpoint is a pickle: load only files you trust
-            state = pickle.loads(path.read_bytes())
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError) as e:
-            raise ValueError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
-        if not isinstance(state, dict) or "populations" not in state:
-            raise ValueError(f"--resume: {path} is not a prosky training checkpoint")
+    def load_state(self, checkpoint: str | Path | dict) -> None:
+        """Continue from a checkpoint written by `save` (a path, or `read_checkpoint`'s dict): scenario,
+        seeds, layouts, engine, NEAT config and evaluation mode must match, or a ValueError names what
+        differs."""
+        state = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)
         if state["envs_per_genome"] != self.envs_per_genome:
             raise ValueError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
                              f"this run {self.envs_per_genome}")
@@ -199,11 +198,68 @@ class NeatTrainer:
             diff = "; ".join(state["populations"][0].config.differences(self.config))
             raise ValueError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs from "
                              f"this run's (checkpoint -> this run: {diff})")
-        same_layouts = (state.get("layouts") is None) == (self.layouts is None) and (
-            self.layouts is None or torch.equal(state["layouts"], self.layouts))
-        if Scenario.from_dict(state["scenario"]) != self.scenario or state["seeds"] != self.seeds \
-                or not same_layouts:
-            raise ValueError("--resume: the checkpoint's scenario or seeds differ from this run's")
+        differ = _run_differences(state, self)
+        if differ:
+            raise ValueError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this run: "
+                             f"{'; '.join(differ)})")
+        compiled = state.get("compile")  # absent in checkpoints written before it was recorded
+        if compiled is not None and compiled != self.evaluator.compile:
+            raise ValueError(f"--compile: the checkpoint's generations were evaluated "
+                             f"{'compiled' if compiled else 'eagerly'}, this run would evaluate "
+                             f"{'compiled' if self.evaluator.compile else 'eagerly'}; the two round float32 "
+                             f"differently, so it would not continue that run exactly (--compile "
+                             f"{'on' if compiled else 'off'}, or auto, follows the checkpoint)")
         self.populations = state["populations"]
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
+
+
+CHECKPOINT_KEYS = ("scenario", "seeds", "envs_per_genome", "env_steps", "history", "env_rng", "populations")
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """The state a `NeatTrainer.save` wrote to `path`; ValueError (FileNotFoundError) naming the file and
+    the flaw otherwise. A checkpoint is a pickle: load only files you trust."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"--resume: no checkpoint at {path}")
+    try:
+        state = pickle.loads(path.read_bytes())
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError) as e:
+        raise ValueError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
+    if not isinstance(state, dict) or "populations" not in state:
+        raise ValueError(f"--resume: {path} is not a prosky training checkpoint")
+    missing = [k for k in CHECKPOINT_KEYS if k not in state]
+    if missing or not isinstance(state["populations"], list) or not state["populations"]:
+        raise ValueError(f"--resume: {path} is a damaged checkpoint ("
+                         + (f"no {', '.join(missing)}" if missing else "no populations") + ")")
+    return state
+
+
+def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:
+    """What differs between a checkpoint's run and `trainer`'s: scenario fields, seeds, layouts."""
+    out = []
+    try:
+        theirs = Scenario.from_dict(state["scenario"])
+    except (TypeError, ValueError) as e:
+        return [f"an unreadable scenario ({e})"]
+    ours = trainer.scenario
+    for field in dataclasses.fields(Scenario):
+        a, b = getattr(theirs, field.name), getattr(ours, field.name)
+        if a != b:
+            out.append(f"scenario {field.name}: {_short(a)} -> {_short(b)}")
+    if state["seeds"] != trainer.seeds:
+        out.append(f"seeds (--seed / --seeds): {state['seeds']} -> {trainer.seeds}")
+    layouts = state.get("layouts")
+    if (layouts is None) != (trainer.layouts is None):
+        kind = {True: "the scenario's", False: "random"}
+        out.append(f"training layouts (--random-layouts): {kind[layouts is None]} -> "
+                   f"{kind[trainer.layouts is None]}")
+    elif layouts is not None and not torch.equal(layouts, trainer.layouts):
+        out.append("the random training layouts (--layout-seed)")
+    return out
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."

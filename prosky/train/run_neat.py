@@ -16,13 +16,47 @@ from ..sim.observation import describe
 from .allocator import keep_freed_memory
 from .champion import champion_meta, draw_topology, save_module
 from .evaluate import champion_policy
-from .neat_trainer import NeatTrainer, neat_config_for
+from .neat_trainer import NeatTrainer, neat_config_for, read_checkpoint
 from .reporting import ProgressReporter, TensorBoardReporter
 
 
 def default_logdir(scenario_name: str, algo: str, seed: int) -> Path:
     """runs/<scenario>__<algo>__<seed>__<time>."""
     return Path("runs") / f"{scenario_name}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+#: Largest --seed (with --seeds, the last population's): numpy's and torch's generators take 64 bits.
+MAX_SEED = 2**63 - 1
+
+#: Files that mark a folder as holding a training run.
+RUN_FILES = ("checkpoint.pkl", "champion.pt", "champion.png")
+
+
+def compile_mode(option: str, generations: int, checkpoint: dict | None = None) -> bool:
+    """--compile on / off, or auto: on from 50 generations, where the compile pays off; a resumed run
+    continues in its checkpoint's mode (compiled and eager evaluation round float32 differently, so
+    only then does it end where the unbroken run would)."""
+    if option == "auto" and checkpoint is not None and checkpoint.get("compile") is not None:
+        return bool(checkpoint["compile"])
+    return option == "on" or (option == "auto" and generations >= 50)
+
+
+def _check_logdir(logdir: Path, resume: str | None) -> None:
+    """A --logdir must not hold another run (its event files would mix with this one's in TensorBoard,
+    its checkpoint and champion would pass for this run's), unless this run resumes that folder's run."""
+    if not logdir.exists():
+        return
+    if not logdir.is_dir():
+        raise ValueError(f"argument --logdir: {logdir} is a file, not a folder")
+    held = [n for n in RUN_FILES if (logdir / n).exists()] + sorted(
+        p.name for p in logdir.glob("events.out.tfevents.*"))
+    if not held:
+        return
+    if resume and Path(resume).resolve().parent == logdir.resolve():
+        return  # continuing that folder's own run
+    shown = ", ".join(held[:4]) + (f" and {len(held) - 4} more" if len(held) > 4 else "")
+    raise ValueError(f"argument --logdir: {logdir} already holds a run ({shown}); give a new folder, or "
+                     f"--resume {logdir / 'checkpoint.pkl'} to continue that run there")
 
 
 def champion_episode(genome, config, scenario, device) -> dict:
@@ -39,16 +73,21 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     try:
         config = neat_config_for(scn, args.config, args.pop_size)
     except (FileNotFoundError, ValueError) as e:
-        raise ValueError(f"argument --config: {e}") from e
+        option = "--pop-size" if args.pop_size is not None and "pop_size" in str(e) else "--config"
+        raise ValueError(f"argument {option}: {e}") from e
+    if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:
+        raise ValueError(f"argument --seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
+                         f"[0, {MAX_SEED}]")
     seeds = list(range(args.seed, args.seed + args.seeds))
     bound = episode_bound_gbps(scn)
     layouts, train_bound = None, bound
     if args.random_layouts:
-        gen = torch.Generator().manual_seed(args.layout_seed)
+        gen = torch.Generator().manual_seed(args.layout_seed or 0)
         layouts = presets.sample_layouts(scn, args.envs_per_genome, gen)  # [E, U, 2]
         bounds = [episode_bound_gbps(scn.replace(users=tuple(map(tuple, u.tolist())))) for u in layouts]
         train_bound = None if None in bounds else sum(bounds) / len(bounds)
-    use_compile = args.compile == "on" or (args.compile == "auto" and args.generations >= 50)
+    state = read_checkpoint(args.resume) if args.resume else None
+    use_compile = compile_mode(args.compile, args.generations, state)
     if (args.processes or 1) > 1 and not use_compile:
         raise ValueError("argument --processes: more than 1 needs the compiled evaluation (--compile on, or "
                          "--compile auto with --generations >= 50)")
@@ -61,14 +100,18 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         if str(e).startswith("processes:"):  # the evaluator's rule, under the option's name
             raise ValueError(f"argument --{e}") from e
         raise
-    if args.resume:
-        trainer.load_state(args.resume)
+    if state is not None:
+        trainer.load_state(state)
         if trainer.generation >= args.generations:
             raise ValueError(f"argument --generations: the checkpoint is at generation {trainer.generation}; "
                              f"ask for more than that to continue it")
-    # everything is checked: only now create the run folder and its writers
     logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
-    logdir.mkdir(parents=True, exist_ok=True)
+    _check_logdir(logdir, args.resume)
+    # everything is checked: only now create the run folder and its writers
+    try:
+        logdir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"argument --logdir: cannot create {logdir} ({e.strerror or e})") from e
     reporters = [TensorBoardReporter(logdir), ProgressReporter("neat", disable=args.no_progress)]
     trainer.reporters = reporters
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
@@ -111,14 +154,14 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "sum_rate_gbps_std": statistics.pstdev(rates) if len(rates) > 1 else 0.0,
         "per_seed": per_seed, "episode_upper_bound_gbps": bound,
         "fraction_of_bound": best["sum_rate_gbps"] / bound if bound else None,
-        "env_steps": trainer.env_steps, "champion": str(champion), "logdir": str(logdir),
-        "checkpoint": str(checkpoint), "wall_s": time.perf_counter() - t0,
+        "env_steps": trainer.env_steps, "compiled": trainer.evaluator.compile, "champion": str(champion),
+        "logdir": str(logdir),
+        "checkpoint": str(trainer.last_checkpoint) if trainer.last_checkpoint else None,
+        "wall_s": time.perf_counter() - t0,
         "evaluated_on": "the scenario's own layout" + (
             "; fitness is the mean over the training layouts" if args.random_layouts else ""),
         "stopped_early": stopped,
     }
-    if not checkpoint.exists():
-        out["checkpoint"] = None  # a run that stopped before its first checkpoint has none
     for r in reporters:
         r.on_end(out)
     if stopped:
