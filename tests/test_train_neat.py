@@ -533,3 +533,22 @@ def test_cli_engine_option(tmp_path, capsys):
         main(argv[:-3] + ["bogus", "--logdir", str(bad)])
     assert e.value.code == 2 and "--engine" in capsys.readouterr().err
     assert not bad.exists()
+
+
+def test_topology_picture_draws_every_edge_left_to_right(tmp_path):
+    """The picture has no arrowheads, so every enabled edge must run from a column left of its target's."""
+    from _genomes import make_config
+
+    from prosky.train.champion import draw_topology, topology_layout
+
+    cfg = make_config(n_in=4, n_out=3)
+    genomes = random_genomes(cfg, 30, seed=5, max_mutations=20)
+    hidden = 0
+    for g in genomes:
+        graph, pos = topology_layout(g, cfg)
+        assert set(pos) == set(graph.nodes)
+        assert all(pos[a][0] < pos[b][0] for a, b in graph.edges), g
+        hidden += sum(1 for n in graph.nodes if 0 < pos[n][0] < max(x for x, _ in pos.values()))
+    assert hidden, "no genome had a hidden column: the check above tested nothing but inputs -> outputs"
+    path = draw_topology(genomes[0], cfg, tmp_path / "g.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

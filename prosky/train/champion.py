@@ -78,14 +78,9 @@ def _check_meta(text: str, path: Path) -> dict:
     return meta
 
 
-def draw_topology(genome, config, path: str | Path, title: str = "",
-                  input_names: list[str] | None = None) -> Path:
-    """PNG of the genome's enabled network: inputs left (named by `input_names`), outputs (action
-    indices) right, hidden nodes by depth; blue edges positive, red negative, width ~ |weight|."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def topology_layout(genome, config):
+    """(networkx DiGraph of the enabled connections with their weights, {node: (x, y)}): inputs in
+    column 0, outputs in the last, every other node in the column of its topological generation."""
     import networkx as nx
 
     g = nx.DiGraph()
@@ -108,6 +103,23 @@ def draw_topology(genome, config, path: str | Path, title: str = "",
         col = sorted(n for n in g.nodes if depth.get(n, 1) == layer)
         for i, n in enumerate(col):
             pos[n] = (layer, -(i - (len(col) - 1) / 2))
+    return g, pos
+
+
+def draw_topology(genome, config, path: str | Path, title: str = "",
+                  input_names: list[str] | None = None) -> Path:
+    """PNG of the genome's enabled network: inputs left (named by `input_names`), outputs (action
+    indices) right, hidden nodes by depth; blue edges positive, red negative, width ~ |weight|. Every
+    edge runs left to right, from source to target, so none carries an arrowhead (matplotlib's arrow
+    patches took 2.2 s for a 349-connection champion here, plain lines 0.3 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import networkx as nx
+
+    g, pos = topology_layout(genome, config)
+    ins, outs = list(config.genome.input_keys), list(config.genome.output_keys)
     colors = ["#6baed6" if n in ins else "#fd8d3c" if n in outs else "#74c476" for n in g.nodes]
     widths = [0.3 + min(abs(d["weight"]), 3.0) for _, _, d in g.edges(data=True)]
     edge_colors = ["#2c7fb8" if d["weight"] >= 0 else "#de2d26" for _, _, d in g.edges(data=True)]
@@ -116,7 +128,7 @@ def draw_topology(genome, config, path: str | Path, title: str = "",
     if input_names is not None:
         labels.update({k: name for k, name in zip(ins, input_names, strict=True)})
     nx.draw_networkx(g, pos, ax=ax, labels=labels, node_color=colors, node_size=120, font_size=5,
-                     width=widths, edge_color=edge_colors, arrowsize=5)
+                     width=widths, edge_color=edge_colors, arrows=False)
     ax.set_title(title or f"champion: {len(genome.nodes)} nodes, {g.number_of_edges()} enabled connections")
     ax.axis("off")
 
