@@ -10,12 +10,21 @@ from pathlib import Path
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside `path`; on success rename it over `path`, on error delete it."""
+def atomic_path(path: str | Path, keep_name: bool = False) -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success rename it over `path`, on error delete it.
+
+    With `keep_name` the temporary file has `path`'s own name, inside a temporary folder beside it
+    (for writers that record the file name inside the file, as `torch.jit.save` names its archive's
+    root folder after it)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    folder = None
+    if keep_name:
+        folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+        tmp = str(folder / path.name)
+    else:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
@@ -24,6 +33,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+    finally:
+        if folder is not None:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def _umask() -> int:
@@ -32,9 +45,9 @@ def _umask() -> int:
     return mask
 
 
-def write_atomic(path: str | Path, writer: Callable[[Path], None]) -> Path:
-    """Call writer(tmp_path) and move the result to `path` atomically."""
-    with atomic_path(path) as tmp:
+def write_atomic(path: str | Path, writer: Callable[[Path], None], keep_name: bool = False) -> Path:
+    """Call writer(tmp_path) and move the result to `path` atomically (`keep_name`: see `atomic_path`)."""
+    with atomic_path(path, keep_name) as tmp:
         writer(tmp)
     return Path(path)
 

@@ -39,7 +39,8 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
         warnings.simplefilter("ignore", DeprecationWarning)
         scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
     blob = json.dumps(meta, indent=1)
-    return write_atomic(path, lambda p: torch.jit.save(scripted, str(p), _extra_files={META_FILE: blob}))
+    return write_atomic(path, lambda p: torch.jit.save(scripted, str(p), _extra_files={META_FILE: blob}),
+                        keep_name=True)  # the archive's root folder takes the file's name
 
 
 def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.jit.ScriptModule, dict]:

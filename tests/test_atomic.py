@@ -1,0 +1,39 @@
+"""Atomic writes: the target appears whole or not at all, and nothing temporary stays behind."""
+
+from __future__ import annotations
+
+import zipfile
+
+import pytest
+import torch
+
+from prosky.atomic import write_atomic
+from prosky.sim import presets
+from prosky.train.champion import champion_meta, load_champion, save_module
+
+
+@pytest.mark.parametrize("keep_name", [False, True])
+def test_a_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, keep_name):
+    target = tmp_path / "out.bin"
+    target.write_bytes(b"old")
+
+    def fail(p):
+        p.write_bytes(b"half")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        write_atomic(target, fail, keep_name=keep_name)
+    assert target.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.bin"]
+    write_atomic(target, lambda p: p.write_bytes(b"new"), keep_name=keep_name)
+    assert target.read_bytes() == b"new" and [p.name for p in tmp_path.iterdir()] == ["out.bin"]
+
+
+def test_champion_archive_is_named_after_its_file(tmp_path):
+    scn = presets.reference_code()
+    path = save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", champion_meta(scn))
+    roots = {name.split("/")[0] for name in zipfile.ZipFile(path).namelist()}
+    assert roots == {"champion"}, roots
+    assert [p.name for p in tmp_path.iterdir()] == ["champion.pt"]
+    module, meta = load_champion(path)
+    assert meta["actions"]["n_actions"] == 32 and module(torch.zeros(2, 11)).shape == (2, 32)
