@@ -23,9 +23,9 @@ def prosky(*args: str, cwd: Path | None = None, check: bool = True) -> subproces
     return p
 
 
-def last_json(p: subprocess.CompletedProcess) -> dict:
-    """The JSON object on stdout's last line."""
-    return json.loads(p.stdout.strip().splitlines()[-1])
+def last_json(p: subprocess.CompletedProcess | str) -> dict:
+    """The JSON object on the last line of a finished process's stdout (or of a captured stdout)."""
+    return json.loads((p if isinstance(p, str) else p.stdout).strip().splitlines()[-1])
 
 
 @pytest.mark.parametrize("r, published", [(0.0, 23.08), (1.0, 22.58), (2.5, 20.22)])
@@ -155,7 +155,7 @@ def test_resume_continues_to_the_same_result(tmp_path, capsys):
     assert code == 2 and "error: argument --logdir:" in err, err
     assert "already holds a run (checkpoint.pkl, champion.pt, champion.png, events.out." in err
     code, out, err = run_main([*common, *resume, str(tmp_path / "b")], capsys)
-    there = json.loads(out.strip().splitlines()[-1])
+    there = last_json(out)
     assert code == 0 and there["fitness"] == straight["fitness"] and there["checkpoint"] == ck
     assert len(list((tmp_path / "b").glob("events.out.tfevents.*"))) == 2
     assert not {"d", "e", "f"} & {p.name for p in tmp_path.iterdir()}, "refused runs left folders"
@@ -212,7 +212,7 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
     code, out, err = run_main(["train", "neat", "--generations", "1", "--pop-size", "4", "--compile", "off",
                                "--no-progress", "--logdir", str(tmp_path / "run"), "--json"], capsys)
     assert code == 0, err
-    champion = json.loads(out.strip().splitlines()[-1])["champion"]
+    champion = last_json(out)["champion"]
     # options the stored scenario cannot take, and a trace that cannot be written, name their option
     for extra, name in ((("--num-users", "6"), "--num-users"), (("--layout-seed", "2"), "--layout-seed"),
                         (("--trace", str(tmp_path)), "--trace"),

@@ -152,6 +152,15 @@ class Scenario:
             raise ValueError(f"Scenario has no field(s) {sorted(unknown)}")
         return replace(self, **changes)
 
+    def differences(self, other: Scenario) -> list[str]:
+        """``"field: mine -> theirs"`` for every field whose value differs from ``other``'s."""
+        def short(v) -> str:
+            text = repr(v)
+            return text if len(text) <= 60 else text[:57] + "..."
+
+        return [f"{f.name}: {short(getattr(self, f.name))} -> {short(getattr(other, f.name))}"
+                for f in fields(self) if getattr(self, f.name) != getattr(other, f.name)]
+
     def to_dict(self) -> dict:
         """Plain JSON-able dict of the fields (inf written as None)."""
         out = {}

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import pickle
 import time
@@ -204,11 +203,10 @@ class NeatTrainer:
                              f"{'; '.join(differ)})")
         compiled = state.get("compile")  # absent in checkpoints written before it was recorded
         if compiled is not None and compiled != self.evaluator.compile:
-            raise ValueError(f"--compile: the checkpoint's generations were evaluated "
-                             f"{'compiled' if compiled else 'eagerly'}, this run would evaluate "
-                             f"{'compiled' if self.evaluator.compile else 'eagerly'}; the two round float32 "
-                             f"differently, so it would not continue that run exactly (--compile "
-                             f"{'on' if compiled else 'off'}, or auto, follows the checkpoint)")
+            how, option = {True: ("compiled", "on"), False: ("eagerly", "off")}[compiled]
+            raise ValueError(f"--compile: the checkpoint's generations were evaluated {how}, this run would "
+                             f"not; the two round float32 differently, so it would not continue that run "
+                             f"exactly (--compile {option}, or auto, follows the checkpoint)")
         self.populations = state["populations"]
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
@@ -238,16 +236,11 @@ def read_checkpoint(path: str | Path) -> dict:
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:
     """What differs between a checkpoint's run and `trainer`'s: scenario fields, seeds, layouts."""
-    out = []
     try:
         theirs = Scenario.from_dict(state["scenario"])
     except (TypeError, ValueError) as e:
         return [f"an unreadable scenario ({e})"]
-    ours = trainer.scenario
-    for field in dataclasses.fields(Scenario):
-        a, b = getattr(theirs, field.name), getattr(ours, field.name)
-        if a != b:
-            out.append(f"scenario {field.name}: {_short(a)} -> {_short(b)}")
+    out = [f"scenario {d}" for d in theirs.differences(trainer.scenario)]
     if state["seeds"] != trainer.seeds:
         out.append(f"seeds (--seed / --seeds): {state['seeds']} -> {trainer.seeds}")
     layouts = state.get("layouts")
@@ -259,7 +252,3 @@ def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:
         out.append("the random training layouts (--layout-seed)")
     return out
 
-
-def _short(v) -> str:
-    text = repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."

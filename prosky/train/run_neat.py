@@ -79,6 +79,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         raise ValueError(f"argument --seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
                          f"[0, {MAX_SEED}]")
     seeds = list(range(args.seed, args.seed + args.seeds))
+    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
+    _check_logdir(logdir, args.resume)  # before the seconds the bound, the checkpoint and the trainer take
     bound = episode_bound_gbps(scn)
     layouts, train_bound = None, bound
     if args.random_layouts:
@@ -105,8 +107,6 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         if trainer.generation >= args.generations:
             raise ValueError(f"argument --generations: the checkpoint is at generation {trainer.generation}; "
                              f"ask for more than that to continue it")
-    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
-    _check_logdir(logdir, args.resume)
     # everything is checked: only now create the run folder and its writers
     try:
         logdir.mkdir(parents=True, exist_ok=True)
