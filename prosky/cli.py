@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+from .errors import ArgumentError
+
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
                  "scenario": "--scenario", "num_users": "--num-users",
@@ -209,8 +211,8 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
             out = evaluate_champion(args.champion, scenario, device=device, trace=args.trace)
         except ScenarioMismatch as e:
             raise CliError(f"argument --scenario: {e}") from e
-        except (FileNotFoundError, ValueError) as e:
-            raise CliError(f"argument champion: {e}") from e
+        except ArgumentError as e:  # the champion file's flaws ("champion: ...")
+            raise CliError(f"argument {e}") from e
     else:
         scn = scenario_from_args(args)
         if args.what == "soa":
@@ -233,9 +235,8 @@ def cmd_train(args: argparse.Namespace) -> dict:
 
     try:
         return train_neat_from_args(args, scenario_from_args, _device(args.device))
-    except (FileNotFoundError, ValueError) as e:
-        msg = str(e)
-        raise CliError(f"argument {msg}" if msg.startswith("--") else msg) from e
+    except ArgumentError as e:  # "--option: ..."; any other error is the library's, with its traceback
+        raise CliError(f"argument {e}") from e
 
 
 def cmd_bench(args: argparse.Namespace) -> dict:

@@ -229,6 +229,30 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
             torch.jit.save(module, str(damaged), _extra_files={"prosky.json": blob})
             code, out, err = run_main(["evaluate", "model", str(damaged), "--json"], capsys)
             assert code == 2 and "error: argument champion:" in err and flaw in err, err
+    # a file that is no TorchScript archive: the argument named once
+    junk = tmp_path / "junk.pt"
+    junk.write_text("not a champion")
+    code, out, err = run_main(["evaluate", "model", str(junk), "--json"], capsys)
+    assert code == 2 and err == f"prosky: error: argument champion: {junk} is not a TorchScript file " \
+        "(RuntimeError)\n", err
+
+
+@pytest.mark.parametrize("command, target", [
+    (["train", "neat", "--generations", "2", "--pop-size", "4", "--compile", "off", "--no-progress"],
+     "prosky.train.neat_trainer.NeatTrainer.run"),
+    (["evaluate", "soa"], "prosky.baselines.soa.soa"),
+])
+def test_a_library_fault_is_not_reported_as_a_bad_argument(command, target, tmp_path, capsys, monkeypatch):
+    """A ValueError from inside the work is the library's bug: its traceback goes out (exit 1), not
+    'prosky: error: argument ...' with exit 2 as for the caller's mistakes (ArgumentError)."""
+    def fault(*args, **kwargs):
+        raise ValueError("an internal fault")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(target, fault)
+    with pytest.raises(ValueError, match="an internal fault"):
+        run_main(command + ["--logdir", str(tmp_path / "run")] * (command[0] == "train"), capsys)
+    assert "prosky: error" not in capsys.readouterr().err
 
 
 def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):

@@ -17,6 +17,7 @@ from _genomes import random_genomes
 from torch._dynamo.utils import counters
 
 import prosky.train.evaluator as evaluator_module
+from prosky.errors import ArgumentError, MissingFileError
 from prosky.neat import compile_genome
 from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
@@ -337,7 +338,7 @@ def test_resume_equals_uninterrupted(tmp_path, engine):
     first = NeatTrainer(scn, cfg, [2], engine=engine)
     first.run(2, checkpoint_every=1, checkpoint_path=tmp_path / "ck.pkl")
     other = NeatTrainer(scn, cfg, [2], engine=next(e for e in ENGINES if e != engine))
-    with pytest.raises(ValueError, match=f"--resume: the checkpoint was made with --engine {engine}"):
+    with pytest.raises(ArgumentError, match=f"--resume: the checkpoint was made with --engine {engine}"):
         other.load_state(tmp_path / "ck.pkl")
     resumed = NeatTrainer(scn, cfg, [2], engine=engine)
     resumed.load_state(tmp_path / "ck.pkl")
@@ -353,7 +354,7 @@ def test_resume_rejects_other_scenario(tmp_path):
     t = NeatTrainer(scn, cfg, [0])
     t.run(1, checkpoint_path=tmp_path / "ck.pkl")
     other = NeatTrainer(scn.replace(rmin=1.0), cfg, [0])
-    with pytest.raises(ValueError, match=r"--resume: .*\(checkpoint -> this run: scenario rmin: 0\.0 -> "
+    with pytest.raises(ArgumentError, match=r"--resume: .*\(checkpoint -> this run: scenario rmin: 0\.0 -> "
                                          r"1\.0\)"):
         other.load_state(tmp_path / "ck.pkl")
     with pytest.raises(ValueError, match=r"seeds \(--seed / --seeds\): \[0\] -> \[1\]"):
@@ -367,7 +368,7 @@ def test_checkpoint_records_the_evaluation_mode_and_what_was_written(tmp_path):
     t.run(1, checkpoint_path=tmp_path / "ck.pkl")
     assert t.last_checkpoint == tmp_path / "ck.pkl"
     compiled = NeatTrainer(scn, cfg, [0], compile=True)  # compiles nothing until it evaluates
-    with pytest.raises(ValueError, match="--compile: the checkpoint's generations were evaluated eagerly"):
+    with pytest.raises(ArgumentError, match="--compile: the checkpoint's generations were evaluated eagerly"):
         compiled.load_state(tmp_path / "ck.pkl")
 
 
@@ -383,12 +384,12 @@ def test_damaged_checkpoints_are_named(tmp_path):
                         ([1, 2], "is not a prosky training checkpoint"),
                         (b"junk", "is not a readable checkpoint")):
         bad.write_bytes(state if isinstance(state, bytes) else pickle.dumps(state))
-        with pytest.raises(ValueError) as e:
+        with pytest.raises(ArgumentError) as e:
             read_checkpoint(bad)
         assert str(e.value).startswith(f"--resume: {bad} {flaw}"), str(e.value)
-        with pytest.raises(ValueError, match=re.escape(flaw)):
+        with pytest.raises(ArgumentError, match=re.escape(flaw)):
             NeatTrainer(scn, cfg, [0]).load_state(bad)
-    with pytest.raises(FileNotFoundError, match="--resume: no checkpoint"):
+    with pytest.raises(MissingFileError, match="--resume: no checkpoint"):
         read_checkpoint(tmp_path / "none.pkl")
 
 
@@ -396,7 +397,7 @@ def test_resume_names_the_config_keys_that_differ(tmp_path):
     scn, cfg = small(pop=8)
     NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
     other = NeatTrainer(scn, cfg.replace(genome={"enabled_crossover_disable_prob": 0.75}), [0])
-    with pytest.raises(ValueError, match=r"--resume: .*\[DefaultGenome\] enabled_crossover_disable_prob: "
+    with pytest.raises(ArgumentError, match=r"--resume: .*\[DefaultGenome\] enabled_crossover_disable_prob: "
                                          r"0\.0 -> 0\.75\)$"):
         other.load_state(tmp_path / "ck.pkl")
 
@@ -473,7 +474,7 @@ def test_random_layouts_one_per_env_of_each_genome(tmp_path):
     assert fitness[1].item() == pytest.approx(sum(per_layout) / 3, rel=1e-5)
     trainer.run(1, checkpoint_path=tmp_path / "ck.pkl")
     other = NeatTrainer(scn, cfg, [0], envs_per_genome=3, layouts=layouts.flip(0))
-    with pytest.raises(ValueError, match="--resume"):
+    with pytest.raises(ArgumentError, match="--resume"):
         other.load_state(tmp_path / "ck.pkl")
     with pytest.raises(ValueError, match="layouts"):
         NeatTrainer(scn, cfg, [0], envs_per_genome=2, layouts=layouts)

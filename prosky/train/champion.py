@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_atomic
+from ..errors import ArgumentError, MissingFileError
 from ..sim import Scenario
 from ..sim.actions import action_table
 from ..sim.observation import describe, obs_dim
@@ -47,16 +48,16 @@ def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.ji
     """Load a champion file: (module, metadata)."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"champion: no file at {path}")
+        raise MissingFileError(f"champion: no file at {path}")
     extra = {META_FILE: ""}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
             module = torch.jit.load(str(path), map_location=map_location, _extra_files=extra)
     except RuntimeError as e:
-        raise ValueError(f"champion: {path} is not a TorchScript file ({e.__class__.__name__})") from e
+        raise ArgumentError(f"champion: {path} is not a TorchScript file ({e.__class__.__name__})") from e
     if not extra[META_FILE]:
-        raise ValueError(f"champion: {path} has no {META_FILE}; not a prosky champion")
+        raise ArgumentError(f"champion: {path} has no {META_FILE}; not a prosky champion")
     return module, _check_meta(extra[META_FILE], path)
 
 
@@ -66,16 +67,16 @@ def _check_meta(text: str, path: Path) -> dict:
     try:
         meta = json.loads(text)
     except json.JSONDecodeError as e:
-        raise ValueError(f"{where} is not valid JSON ({e})") from e
+        raise ArgumentError(f"{where} is not valid JSON ({e})") from e
     if not isinstance(meta, dict) or not str(meta.get("format", "")).startswith("prosky-champion/"):
-        raise ValueError(f"{where} has no 'format': 'prosky-champion/...' entry; not a prosky champion")
+        raise ArgumentError(f"{where} has no 'format': 'prosky-champion/...' entry; not a prosky champion")
     for key, sub in (("scenario", None), ("observation", "dim"), ("actions", "n_actions")):
         if not isinstance(meta.get(key), dict) or (sub and sub not in meta[key]):
-            raise ValueError(f"{where} lacks {key!r}" + (f" with {sub!r}" if sub else ""))
+            raise ArgumentError(f"{where} lacks {key!r}" + (f" with {sub!r}" if sub else ""))
     try:
         Scenario.from_dict(meta["scenario"])
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{where} holds an unreadable scenario ({e})") from e
+        raise ArgumentError(f"{where} holds an unreadable scenario ({e})") from e
     return meta
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_atomic
+from ..errors import ArgumentError, MissingFileError
 from ..neat import CompleteExtinctionException, Config, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
@@ -187,26 +188,26 @@ class NeatTrainer:
         differs."""
         state = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)
         if state["envs_per_genome"] != self.envs_per_genome:
-            raise ValueError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
-                             f"this run {self.envs_per_genome}")
+            raise ArgumentError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
+                                f"this run {self.envs_per_genome}")
         if type(state["populations"][0]) is not type(self.populations[0]):
             engine = next((k for k, v in ENGINES.items() if type(state["populations"][0]) is v), "?")
-            raise ValueError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
-                             f"--engine {self.engine}")
+            raise ArgumentError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
+                                f"--engine {self.engine}")
         if state["populations"][0].config != self.config:
             diff = "; ".join(state["populations"][0].config.differences(self.config))
-            raise ValueError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs from "
-                             f"this run's (checkpoint -> this run: {diff})")
+            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs "
+                                f"from this run's (checkpoint -> this run: {diff})")
         differ = _run_differences(state, self)
         if differ:
-            raise ValueError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this run: "
-                             f"{'; '.join(differ)})")
+            raise ArgumentError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this "
+                                f"run: {'; '.join(differ)})")
         compiled = state.get("compile")  # absent in checkpoints written before it was recorded
         if compiled is not None and compiled != self.evaluator.compile:
             how, option = {True: ("compiled", "on"), False: ("eagerly", "off")}[compiled]
-            raise ValueError(f"--compile: the checkpoint's generations were evaluated {how}, this run would "
-                             f"not; the two round float32 differently, so it would not continue that run "
-                             f"exactly (--compile {option}, or auto, follows the checkpoint)")
+            raise ArgumentError(f"--compile: the checkpoint's generations were evaluated {how}, this run "
+                                f"would not; the two round float32 differently, so it would not continue "
+                                f"that run exactly (--compile {option}, or auto, follows the checkpoint)")
         self.populations = state["populations"]
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
@@ -220,17 +221,17 @@ def read_checkpoint(path: str | Path) -> dict:
     the flaw otherwise. A checkpoint is a pickle: load only files you trust."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"--resume: no checkpoint at {path}")
+        raise MissingFileError(f"--resume: no checkpoint at {path}")
     try:
         state = pickle.loads(path.read_bytes())
     except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError) as e:
-        raise ValueError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
+        raise ArgumentError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
     if not isinstance(state, dict) or "populations" not in state:
-        raise ValueError(f"--resume: {path} is not a prosky training checkpoint")
+        raise ArgumentError(f"--resume: {path} is not a prosky training checkpoint")
     missing = [k for k in CHECKPOINT_KEYS if k not in state]
     if missing or not isinstance(state["populations"], list) or not state["populations"]:
-        raise ValueError(f"--resume: {path} is a damaged checkpoint ("
-                         + (f"no {', '.join(missing)}" if missing else "no populations") + ")")
+        raise ArgumentError(f"--resume: {path} is a damaged checkpoint ("
+                            + (f"no {', '.join(missing)}" if missing else "no populations") + ")")
     return state
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..baselines.oracle import episode_bound_gbps
+from ..errors import ArgumentError
 from ..neat import CompleteExtinctionException
 from ..neat.compile import compile_genome
 from ..sim import UavNomaEnv, presets, rollout
@@ -47,7 +48,7 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
     if not logdir.exists():
         return
     if not logdir.is_dir():
-        raise ValueError(f"argument --logdir: {logdir} is a file, not a folder")
+        raise ArgumentError(f"--logdir: {logdir} is a file, not a folder")
     held = [n for n in RUN_FILES if (logdir / n).exists()] + sorted(
         p.name for p in logdir.glob("events.out.tfevents.*"))
     if not held:
@@ -55,8 +56,8 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
     if resume and Path(resume).resolve().parent == logdir.resolve():
         return  # continuing that folder's own run
     shown = ", ".join(held[:4]) + (f" and {len(held) - 4} more" if len(held) > 4 else "")
-    raise ValueError(f"argument --logdir: {logdir} already holds a run ({shown}); give a new folder, or "
-                     f"--resume {logdir / 'checkpoint.pkl'} to continue that run there")
+    raise ArgumentError(f"--logdir: {logdir} already holds a run ({shown}); give a new folder, or "
+                        f"--resume {logdir / 'checkpoint.pkl'} to continue that run there")
 
 
 def champion_episode(genome, config, scenario, device) -> dict:
@@ -74,10 +75,10 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         config = neat_config_for(scn, args.config, args.pop_size)
     except (FileNotFoundError, ValueError) as e:
         option = "--pop-size" if args.pop_size is not None and "pop_size" in str(e) else "--config"
-        raise ValueError(f"argument {option}: {e}") from e
+        raise ArgumentError(f"{option}: {e}") from e
     if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:
-        raise ValueError(f"argument --seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
-                         f"[0, {MAX_SEED}]")
+        raise ArgumentError(f"--seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
+                            f"[0, {MAX_SEED}]")
     seeds = list(range(args.seed, args.seed + args.seeds))
     logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
     _check_logdir(logdir, args.resume)  # before the seconds the bound, the checkpoint and the trainer take
@@ -91,8 +92,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     state = read_checkpoint(args.resume) if args.resume else None
     use_compile = compile_mode(args.compile, args.generations, state)
     if (args.processes or 1) > 1 and not use_compile:
-        raise ValueError("argument --processes: more than 1 needs the compiled evaluation (--compile on, or "
-                         "--compile auto with --generations >= 50)")
+        raise ArgumentError("--processes: more than 1 needs the compiled evaluation (--compile on, or "
+                            "--compile auto with --generations >= 50)")
     kept = keep_freed_memory()  # before the trainer exists (and forks its workers)
     try:
         trainer = NeatTrainer(scn, config, seeds, args.envs_per_genome, device, compile=use_compile,
@@ -100,18 +101,18 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                               processes=args.processes)
     except ValueError as e:
         if str(e).startswith("processes:"):  # the evaluator's rule, under the option's name
-            raise ValueError(f"argument --{e}") from e
+            raise ArgumentError(f"--{e}") from e
         raise
     if state is not None:
         trainer.load_state(state)
         if trainer.generation >= args.generations:
-            raise ValueError(f"argument --generations: the checkpoint is at generation {trainer.generation}; "
-                             f"ask for more than that to continue it")
+            raise ArgumentError(f"--generations: the checkpoint is at generation {trainer.generation}; "
+                                f"ask for more than that to continue it")
     # everything is checked: only now create the run folder and its writers
     try:
         logdir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise ValueError(f"argument --logdir: cannot create {logdir} ({e.strerror or e})") from e
+        raise ArgumentError(f"--logdir: cannot create {logdir} ({e.strerror or e})") from e
     reporters = [TensorBoardReporter(logdir), ProgressReporter("neat", disable=args.no_progress)]
     trainer.reporters = reporters
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
