@@ -372,6 +372,29 @@ def test_checkpoint_records_the_evaluation_mode_and_what_was_written(tmp_path):
         compiled.load_state(tmp_path / "ck.pkl")
 
 
+def test_a_checkpoint_resumes_only_on_its_device_type(tmp_path):
+    """A CUDA env's random stream is a Philox generator's, a CPU env's a Mersenne Twister's (and the two
+    devices round float32 differently): a checkpoint continues on the device type it ran on."""
+    from prosky.train.neat_trainer import checkpoint_device, read_checkpoint
+
+    scn, cfg = small(pop=8)
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
+    state = read_checkpoint(tmp_path / "ck.pkl")
+    assert state["device"] == "cpu" and checkpoint_device(state) == "cpu"
+    NeatTrainer(scn, cfg, [0]).load_state(dict(state))
+    with pytest.raises(ArgumentError, match="--device: the checkpoint's generations ran on cuda, this run's "
+                                            "device is cpu; .* \\(resume it with --device cuda\\)"):
+        NeatTrainer(scn, cfg, [0]).load_state({**state, "device": "cuda"})
+    # checkpoints from before the device was recorded: told by the generator state's size
+    old = {k: v for k, v in state.items() if k != "device"}
+    assert checkpoint_device(old) == "cpu"
+    NeatTrainer(scn, cfg, [0]).load_state(old)
+    philox = torch.zeros(16, dtype=torch.uint8)  # a CUDA generator's state
+    assert checkpoint_device({**old, "env_rng": philox}) == "cuda"
+    if torch.cuda.is_available():
+        assert len(torch.Generator(device="cuda").get_state()) == len(philox)
+
+
 def test_damaged_checkpoints_are_named(tmp_path):
     from prosky.train.neat_trainer import read_checkpoint
 

@@ -173,19 +173,19 @@ class NeatTrainer:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Atomically write the populations (with RNG state), env seed, history and evaluation mode."""
+        """Atomically write the populations (with RNG state), env seed, history, evaluation mode, device."""
         state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
                  "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
                  "history": self.history, "env_rng": self.env.generator.get_state(),
                  "populations": self.populations, "layouts": self.layouts,
-                 "compile": self.evaluator.compile}
+                 "compile": self.evaluator.compile, "device": self.env.device.type}
         self.last_checkpoint = write_atomic(path, lambda p: p.write_bytes(pickle.dumps(state)))
         return self.last_checkpoint
 
     def load_state(self, checkpoint: str | Path | dict) -> None:
         """Continue from a checkpoint written by `save` (a path, or `read_checkpoint`'s dict): scenario,
-        seeds, layouts, engine, NEAT config and evaluation mode must match, or a ValueError names what
-        differs."""
+        seeds, layouts, engine, NEAT config, device type and evaluation mode must match, or an
+        ArgumentError names what differs."""
         state = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)
         if state["envs_per_genome"] != self.envs_per_genome:
             raise ArgumentError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
@@ -202,6 +202,12 @@ class NeatTrainer:
         if differ:
             raise ArgumentError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this "
                                 f"run: {'; '.join(differ)})")
+        ran_on, here = checkpoint_device(state), self.env.device.type
+        if ran_on != here:
+            raise ArgumentError(f"--device: the checkpoint's generations ran on {ran_on}, this run's device "
+                                f"is {here}; its env's random stream is a {ran_on} generator's and {here} "
+                                f"rounds float32 differently, so it would not continue that run (resume it "
+                                f"with --device {ran_on})")
         compiled = state.get("compile")  # absent in checkpoints written before it was recorded
         if compiled is not None and compiled != self.evaluator.compile:
             how, option = {True: ("compiled", "on"), False: ("eagerly", "off")}[compiled]
@@ -211,6 +217,15 @@ class NeatTrainer:
         self.populations = state["populations"]
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
+
+
+def checkpoint_device(state: dict) -> str:
+    """The device type ('cpu', 'cuda') a checkpoint's run evaluated on; for checkpoints written before it
+    was recorded, told by the env generator's state (a CPU generator's is thousands of bytes, a CUDA
+    generator's 16)."""
+    if state.get("device") is not None:
+        return str(state["device"])
+    return "cpu" if len(state["env_rng"]) == len(torch.Generator().get_state()) else "cuda"
 
 
 CHECKPOINT_KEYS = ("scenario", "seeds", "envs_per_genome", "env_steps", "history", "env_rng", "populations")
