@@ -7,9 +7,10 @@ neat-python 0.92 (the release of the published code's time) evolves the publishe
 R_min = 2 champions far above neat-python 2.0 and prosky's engines run by 2.0's rules
 (`bench_quality.py --engine neat-python` with 0.92 first on the path; benchmarks/MEASUREMENTS.md).
 Among the rules 2.0 changed, this swaps one into prosky's table engine for the run and scores the
-champions as bench_quality does. The breeding rules but `enabled` are patches of
-`prosky.neat.tables.variation` for the run (`feed-forward` patches the evaluation instead); `enabled`
-is the config's `enabled_crossover_disable_prob` (0 for the rules that take it, 2.0's 0.75 for the
+champions as bench_quality does. The breeding rules but `enabled` are patches for the run: of
+`prosky.neat.tables.variation` (its `draw_source`, `SPLIT_NODE_BIAS` and `_matches`) and of
+`InnovationTracker.split_node_key` (`feed-forward` patches the evaluation instead); `enabled` is the
+config's `enabled_crossover_disable_prob` (0 for the rules that take it, 2.0's 0.75 for the
 others; the trainer's default for the published INI is 0 since this experiment):
 
 - `none`: neat-python 2.0's rules throughout.
@@ -30,6 +31,10 @@ others; the trainer's default for the published INI is 0 since this experiment):
   every node it feeds, is never evaluated and an output among them reads 0.0, where 2.0 evaluates a
   node without inputs as act(bias) (relu/identity configs only; checked against a verbatim port of
   0.92's layering on thinned genomes before the run).
+- `split-keys`: every split of a connection gets a fresh node key, as 0.92's (and 2.0's) global node
+  indexer gives, instead of the tracker's one key for the same split within a generation.
+- `0.92`: every rule above at once (sources, split-bias, crossover, feed-forward, split-keys): the
+  table engine as close to 0.92 as these patches take it.
 """
 
 from __future__ import annotations
@@ -49,66 +54,24 @@ import bench_quality  # noqa: E402
 import prosky.neat.compile_population as compile_population  # noqa: E402
 import prosky.train.run_neat as run_neat  # noqa: E402
 from prosky.neat.compile import ACTIVATION_NAMES, IDENTITY, RELU, name_id  # noqa: E402
+from prosky.neat.innovation import InnovationTracker  # noqa: E402
 from prosky.neat.population_plan import _ObjectGenomes  # noqa: E402
 from prosky.neat.tables import variation  # noqa: E402
-from prosky.neat.tables.variation import (  # noqa: E402
-    RowNodes,
-    _creates_cycle,
-    _new_node,
-    _outputs,
-    _row_nodes,
-    _set_connection,
-    bool_init,
-    conn_index,
-    float_init,
-)
+from prosky.neat.tables.variation import conn_index  # noqa: E402
 from prosky.sim import presets  # noqa: E402
 from prosky.train.neat_trainer import NeatTrainer, neat_config_for  # noqa: E402
 
 
-def add_connection_092(t, row, config, tracker, rng):
-    """`variation.add_connection` with 0.92's sources: any node gene (outputs first in rank order,
-    as 0.92 lists `self.nodes`) or input."""
-    nodes = _row_nodes(t, row)
-    if not nodes:
-        return None
-    out_node = nodes[int(rng.integers(len(nodes)))]
+def draw_source_092(nodes, config, rng):
+    """`variation.draw_source` by 0.92's rule: any node gene (outputs first in rank order, as 0.92 lists
+    `self.nodes`) or input."""
     sources = nodes + list(config.input_key_tuple)
-    in_node = sources[int(rng.integers(len(sources)))]
-    key = (in_node, out_node)
-    rank = t.conn_rank.get(key)
-    pos = -1 if rank is None else t.conn_pos(row, rank)
-    if pos >= 0:
-        if config.surer:
-            t.c_en[row, pos] = True
-        return None
-    outputs = _outputs(config)
-    if in_node in outputs and out_node in outputs:
-        return None
-    if config.feed_forward and _creates_cycle(t, row, key, config):
-        return None
-    a = config.attrs
-    number = tracker.get_innovation_number(in_node, out_node, "add_connection")
-    _set_connection(t, row, key, float(float_init(a["weight"], rng)), bool_init(a["enabled"], rng), number)
-    return key
+    return sources[int(rng.integers(len(sources)))]
 
 
-def add_node_092(t, row, config, tracker, rng):
-    """`variation.add_node` without resetting the new node's bias to 0."""
-    n = int(t.c_len[row])
-    if not n:
-        if config.surer:
-            variation.add_connection(t, row, config, tracker, rng)
-        return None
-    j = int(rng.integers(n))
-    rank = t.c_rank[row, j]
-    i, o, w = int(t.conn_in[rank]), int(t.conn_out[rank]), float(t.c_w[row, j])
-    key = tracker.split_node_key((i, o), RowNodes(t, row))
-    _new_node(t, row, key, config, rng)
-    t.c_en[row, j] = False
-    _set_connection(t, row, (i, key), 1.0, True, tracker.get_innovation_number(i, key, "add_node_in"))
-    _set_connection(t, row, (key, o), w, True, tracker.get_innovation_number(key, o, "add_node_out"))
-    return key
+def fresh_split_key(self, connection, taken):
+    """`InnovationTracker.split_node_key` as 0.92 keys a split: a node key never handed out before."""
+    return self.new_node_key()
 
 
 def _matches_092(t, rows, other, distinct, slot, kind):
@@ -264,12 +227,14 @@ def check_feed_forward_092(config) -> None:
           f"{worst:.1e}; {differ} of them differ from 2.0's network)", flush=True)
 
 
-RULES = {"none": [], "sources": [("add_connection", add_connection_092)],
-         "split-bias": [("add_node", add_node_092)], "crossover-pairing": [("_matches", _matches_092)],
+RULES = {"none": [], "sources": [("draw_source", draw_source_092)],
+         "split-bias": [("SPLIT_NODE_BIAS", None)], "crossover-pairing": [("_matches", _matches_092)],
          "crossover-enabled": [], "crossover": [("_matches", _matches_092)]}
 RULES["all"] = [p for rule in list(RULES.values()) for p in rule]
 RULES["feed-forward"] = []  # patches compile_population and run_neat, not variation (main)
-ENABLED_5050 = ("crossover-enabled", "crossover", "all", "feed-forward")
+RULES["split-keys"] = []  # patches InnovationTracker (main)
+RULES["0.92"] = RULES["all"]  # and the two above (main)
+ENABLED_5050 = ("crossover-enabled", "crossover", "all", "feed-forward", "0.92")
 """The rules with 0.92's `enabled` draw, now the config's `enabled_crossover_disable_prob = 0` (the
 others run at neat-python 2.0's 0.75)."""
 
@@ -288,7 +253,9 @@ def main() -> None:
     torch.set_num_threads(1)
     for name, patch in RULES[args.rule]:  # looked up in variation's globals at each call
         setattr(variation, name, patch)
-    if args.rule == "feed-forward":  # looked up in those modules' globals at each call
+    if args.rule in ("split-keys", "0.92"):
+        InnovationTracker.split_node_key = fresh_split_key
+    if args.rule in ("feed-forward", "0.92"):  # looked up in those modules' globals at each call
         compile_population.plan_population = plan_population_092
         run_neat.compile_genome = compile_genome_092
         check_feed_forward_092(neat_config_for(presets.reference_code()))

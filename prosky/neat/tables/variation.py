@@ -252,9 +252,15 @@ def _creates_cycle(t: GeneTable, row: int, key: tuple[int, int], config: GenomeC
     return creates_cycle(zip(t.conn_in[ranks].tolist(), t.conn_out[ranks].tolist(), strict=True), key)
 
 
+#: The bias a node that splits a connection starts with (neat-python 2.0's rule: 0, so the split
+#: changes the network as little as possible); None keeps the bias drawn for it (neat-python 0.92).
+SPLIT_NODE_BIAS: float | None = 0.0
+
+
 def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTracker,
              rng: np.random.Generator) -> int | None:
-    """``mutate_add_node``: split a random connection (enabled or not); the new node starts at bias 0."""
+    """``mutate_add_node``: split a random connection (enabled or not); the new node starts at bias
+    ``SPLIT_NODE_BIAS``."""
     n = int(t.c_len[row])
     if not n:
         if config.surer:
@@ -265,11 +271,22 @@ def add_node(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTr
     i, o, w = int(t.conn_in[rank]), int(t.conn_out[rank]), float(t.c_w[row, j])
     key = tracker.split_node_key((i, o), RowNodes(t, row))
     node = _new_node(t, row, key, config, rng)
-    t.n_bias[row, node] = 0.0
+    if SPLIT_NODE_BIAS is not None:
+        t.n_bias[row, node] = SPLIT_NODE_BIAS
     t.c_en[row, j] = False
     _set_connection(t, row, (i, key), 1.0, True, tracker.get_innovation_number(i, key, "add_node_in"))
     _set_connection(t, row, (key, o), w, True, tracker.get_innovation_number(key, o, "add_node_out"))
     return key
+
+
+def draw_source(nodes: list[int], config: GenomeConfig, rng: np.random.Generator) -> int:
+    """add-connection's source, in one uniform draw: an input or a hidden node of the row's ``nodes``
+    (neat-python 2.0's rule; 0.92 drew among every node gene and the inputs)."""
+    outputs = _outputs(config)
+    n_in = len(config.input_key_tuple)
+    hidden = [k for k in nodes if k not in outputs]
+    j = int(rng.integers(n_in + len(hidden)))
+    return config.input_key_tuple[j] if j < n_in else hidden[j - n_in]
 
 
 def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: InnovationTracker,
@@ -279,11 +296,8 @@ def add_connection(t: GeneTable, row: int, config: GenomeConfig, tracker: Innova
     if not nodes:
         return None
     out_node = nodes[int(rng.integers(len(nodes)))]
+    in_node = draw_source(nodes, config, rng)
     outputs = _outputs(config)
-    n_in = len(config.input_key_tuple)
-    hidden = [k for k in nodes if k not in outputs]
-    j = int(rng.integers(n_in + len(hidden)))
-    in_node = config.input_key_tuple[j] if j < n_in else hidden[j - n_in]
     key = (in_node, out_node)
     rank = t.conn_rank.get(key)
     pos = -1 if rank is None else t.conn_pos(row, rank)
