@@ -45,7 +45,8 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
 
 
 def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.jit.ScriptModule, dict]:
-    """Load a champion file: (module, metadata)."""
+    """Load a champion file: (module, metadata); an ArgumentError (MissingFileError) naming the file and
+    the flaw if it is not one."""
     path = Path(path)
     if not path.is_file():
         raise MissingFileError(f"champion: no file at {path}")
@@ -62,7 +63,7 @@ def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.ji
 
 
 def _check_meta(text: str, path: Path) -> dict:
-    """The champion's parsed `prosky.json`; a ValueError naming the file and the flaw if it is damaged."""
+    """The champion's parsed `prosky.json`; an ArgumentError naming the file and the flaw if it is damaged."""
     where = f"champion: {path}'s {META_FILE}"
     try:
         meta = json.loads(text)

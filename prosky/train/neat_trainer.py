@@ -232,8 +232,8 @@ CHECKPOINT_KEYS = ("scenario", "seeds", "envs_per_genome", "env_steps", "history
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    """The state a `NeatTrainer.save` wrote to `path`; ValueError (FileNotFoundError) naming the file and
-    the flaw otherwise. A checkpoint is a pickle: load only files you trust."""
+    """The state a `NeatTrainer.save` wrote to `path`; an ArgumentError (MissingFileError) naming the
+    file and the flaw otherwise. A checkpoint is a pickle: load only files you trust."""
     path = Path(path)
     if not path.is_file():
         raise MissingFileError(f"--resume: no checkpoint at {path}")
