@@ -237,6 +237,58 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
         "(RuntimeError)\n", err
 
 
+def _ini(tmp_path: Path, name: str, changes: dict[str, str]) -> str:
+    """A copy of the published INI with ``key = value`` lines replaced (a value None drops the line)."""
+    from prosky.train.neat_trainer import PUBLISHED_INI
+
+    lines = []
+    for line in PUBLISHED_INI.read_text().splitlines():
+        key = line.split("=")[0].strip()
+        if key in changes:
+            if changes[key] is None:
+                continue
+            line = f"{key} = {changes[key]}"
+        lines.append(line)
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
+def test_config_flaws_name_the_option_that_holds_them(tmp_path, capsys):
+    tiny = ["train", "neat", "--generations", "2", "--compile", "off", "--no-progress", "--json"]
+    recurrent = _ini(tmp_path, "recurrent.ini", {"feed_forward": "False"})
+    code, out, err = run_main([*tiny, "--config", recurrent, "--logdir", str(tmp_path / "a")], capsys)
+    assert code == 2 and "error: argument --config: [DefaultGenome] feed_forward: prosky trains and " \
+        "compiles feed-forward networks only" in err, err
+    # the INI's own flaw is the INI's, even with --pop-size given; --pop-size's is its own
+    elitist = _ini(tmp_path, "elitist.ini", {"elitism": "100"})
+    code, out, err = run_main([*tiny, "--config", elitist, "--pop-size", "4",
+                               "--logdir", str(tmp_path / "b")], capsys)
+    assert code == 2 and "error: argument --config: [NEAT] pop_size" in err, err
+    code, out, err = run_main([*tiny, "--pop-size", "1", "--logdir", str(tmp_path / "c")], capsys)
+    assert code == 2 and "error: argument --pop-size: [NEAT] pop_size" in err, err
+    assert not {"a", "b", "c"} & {p.name for p in tmp_path.iterdir()}, "refused runs left folders"
+
+
+def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, capsys):
+    """As neat-python's Population.run: the generation whose fitness reaches the threshold ends the run
+    (a finished run: exit 0, its champion saved, and its checkpoint resumes to the same end)."""
+    ini = _ini(tmp_path, "threshold.ini", {"no_fitness_termination": None, "fitness_threshold": "-1e9"})
+    run = ["train", "neat", "--generations", "5", "--pop-size", "4", "--seeds", "2", "--compile", "off",
+           "--no-progress", "--json", "--config", ini]
+    code, out, err = run_main([*run, "--logdir", str(tmp_path / "a")], capsys)
+    first = last_json(out)
+    assert code == 0, err
+    assert first["generations"] == 1 and first["env_steps"] == 2 * 4 * 300
+    assert first["stopped_early"].startswith("seed(s) [0, 1] reached the fitness threshold (max fitness >= "
+                                             "-1000000000.0, [NEAT]) in generation 1 of 5")
+    assert Path(first["champion"]).is_file() and Path(first["checkpoint"]).is_file()
+    code, out, err = run_main([*run, "--resume", first["checkpoint"], "--logdir", str(tmp_path / "b")],
+                              capsys)
+    again = last_json(out)
+    assert code == 0 and again["generations"] == 1 and again["fitness"] == first["fitness"], err
+
+
 @pytest.mark.parametrize("command, target", [
     (["train", "neat", "--generations", "2", "--pop-size", "4", "--compile", "off", "--no-progress"],
      "prosky.train.neat_trainer.NeatTrainer.run"),

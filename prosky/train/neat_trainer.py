@@ -11,7 +11,7 @@ import torch
 
 from ..atomic import write_atomic
 from ..errors import ArgumentError, MissingFileError
-from ..neat import CompleteExtinctionException, Config, Population
+from ..neat import CompleteExtinctionException, Config, ConfigError, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
 from ..sim.metrics import energy_efficiency, sum_rate_gbps
@@ -33,8 +33,13 @@ published code's time) did where neat-python 2.0 changed the rule: crossover dra
 
 def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size: int | None = None) -> Config:
     """The NEAT config sized to the scenario's inputs and actions: ``ini`` read as written, or by
-    default the published INI with ``PUBLISHED_CODE_RULES``, as the published code ran it."""
+    default the published INI with ``PUBLISHED_CODE_RULES``, as the published code ran it. A
+    ConfigError for a config of recurrent genomes (``feed_forward = False``): the trainer's networks
+    are feed-forward."""
     config = Config.from_ini(ini or PUBLISHED_INI)
+    if not config.genome.feed_forward:
+        raise ConfigError("DefaultGenome", "feed_forward", "prosky trains and compiles feed-forward networks "
+                          "only (got False)")
     overrides: dict = {"DefaultGenome": {}}
     if ini is None:
         overrides["DefaultGenome"].update(PUBLISHED_CODE_RULES)
@@ -87,11 +92,21 @@ class NeatTrainer:
 
     @property
     def generation(self) -> int:
-        """Generations completed (the same for every population)."""
-        return self.populations[0].generation
+        """Generations evaluated and bred (the same for every population); a population that reached
+        its fitness threshold counts the generation that reached it, which it does not breed from."""
+        return self.populations[0].generation + int(self.populations[0].done)
+
+    @property
+    def solved(self) -> list[int]:
+        """The seeds whose population reached the config's fitness threshold (unless
+        ``no_fitness_termination``): as neat-python's `Population.run` does, the run ends there."""
+        return [s for s, p in zip(self.seeds, self.populations, strict=True) if p.done]
 
     def step(self) -> dict:
         """Evaluate and reproduce one generation; returns its metrics."""
+        if self.solved:
+            raise RuntimeError(f"NeatTrainer.step: seed(s) {self.solved} reached the fitness threshold in "
+                               f"generation {self.generation - 1}; the run is over")
         t0 = time.perf_counter()
         per_pop = [pop.ask() for pop in self.populations]
         if self.engine == "tables":
@@ -145,7 +160,8 @@ class NeatTrainer:
 
     def run(self, generations: int, checkpoint_every: int = 0,
             checkpoint_path: str | Path | None = None) -> None:
-        """Run until `generations` generations have completed in total (resumed runs included).
+        """Run until `generations` generations have completed in total (resumed runs included), or until
+        a population reaches its fitness threshold (`solved`).
 
         After the first generation the objects alive then (torch.compile's graphs among them) are moved
         out of the cyclic garbage collector's reach with `gc.freeze()` for the rest of the run: otherwise
@@ -153,7 +169,7 @@ class NeatTrainer:
         """
         frozen = False
         try:
-            while self.generation < generations:
+            while self.generation < generations and not self.solved:
                 self.step()
                 if not frozen:
                     gc.collect()

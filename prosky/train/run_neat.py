@@ -72,10 +72,14 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     t0 = time.perf_counter()
     scn = scenario_from_args(args)
     try:
-        config = neat_config_for(scn, args.config, args.pop_size)
+        config = neat_config_for(scn, args.config)
     except (FileNotFoundError, ValueError) as e:
-        option = "--pop-size" if args.pop_size is not None and "pop_size" in str(e) else "--config"
-        raise ArgumentError(f"{option}: {e}") from e
+        raise ArgumentError(f"--config: {e}") from e
+    if args.pop_size is not None:  # checked apart, so that the INI's own flaws are blamed on --config
+        try:
+            config = config.with_overrides({"NEAT": {"pop_size": args.pop_size}})
+        except ValueError as e:
+            raise ArgumentError(f"--pop-size: {e}") from e
     if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:
         raise ArgumentError(f"--seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
                             f"[0, {MAX_SEED}]")
@@ -135,6 +139,13 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                    f"in generation {trainer.generation} of {args.generations}. The champion so far is in "
                    f"{logdir}; a --config INI with a larger max_stagnation ([DefaultStagnation]) or "
                    f"reset_on_extinction = True ([NEAT]) trains longer")
+    solved = None
+    if trainer.solved:  # neat-python's run ends there too: a finished run, not a failed one
+        neat = config.neat
+        solved = (f"seed(s) {trainer.solved} reached the fitness threshold ({neat.fitness_criterion} "
+                  f"fitness >= {neat.fitness_threshold}, [NEAT]) in generation {trainer.generation} of "
+                  f"{args.generations}, where neat-python ends a run (no_fitness_termination = True "
+                  f"trains on)")
 
     per_seed = []
     for seed, genome in zip(seeds, trainer.champions(), strict=True):
@@ -161,7 +172,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "wall_s": time.perf_counter() - t0,
         "evaluated_on": "the scenario's own layout" + (
             "; fitness is the mean over the training layouts" if args.random_layouts else ""),
-        "stopped_early": stopped,
+        "stopped_early": stopped or solved,
     }
     for r in reporters:
         r.on_end(out)
