@@ -50,6 +50,26 @@ def int_at_least(low: int):
 
 positive_int, nonneg_int = int_at_least(1), int_at_least(0)
 
+#: Largest seed (--seed, with --seeds the last population's; --layout-seed): numpy's and torch's
+#: generators take 64 bits.
+MAX_SEED = 2**63 - 1
+
+
+def seed_int(text: str) -> int:
+    """argparse type: a seed, an integer in [0, MAX_SEED]."""
+    v = nonneg_int(text)
+    if v > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must lie in [0, {MAX_SEED}], got {v}")
+    return v
+
+
+def thread_count(text: str) -> int:
+    """argparse type: torch threads, from 1 to this machine's CPU count (torch crashes far above it)."""
+    v, cpus = positive_int(text), os.cpu_count() or 1
+    if v > cpus:
+        raise argparse.ArgumentTypeError(f"must lie in [1, {cpus}] (this machine's CPUs), got {v}")
+    return v
+
 
 def _common(p: argparse.ArgumentParser, scenario_default: str | None = "reference_code") -> None:
     p.add_argument("--scenario", default=scenario_default,
@@ -57,10 +77,10 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
-    p.add_argument("--layout-seed", type=int, default=None,
+    p.add_argument("--layout-seed", type=seed_int, default=None,
                    help="layout seed (random_layout, and train neat --random-layouts; default 0)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
-    p.add_argument("--threads", type=positive_int, default=1,
+    p.add_argument("--threads", type=thread_count, default=1,
                    help="torch intra-op threads (1 is fastest for the small per-step ops here)")
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
 
@@ -84,8 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
     neat.add_argument("--config", default=None,
                       help="neat-python INI, read as written but for num_inputs / num_outputs, which "
-                           "the scenario sets (default: the published config, bred as the published code's "
-                           "neat-python 0.92 bred it: enabled_crossover_disable_prob = 0)")
+                           "the scenario sets (the INI must still give them, as neat-python's must; "
+                           "default: the published config, bred as the published code's neat-python 0.92 "
+                           "bred it: enabled_crossover_disable_prob = 0)")
     neat.add_argument("--engine", choices=("tables", "objects"), default="tables",
                       help="NEAT engine: gene tables bred with numpy (fast), or the object engine (the "
                            "reference, drawing random numbers as neat-python does); same rules, so a "
@@ -122,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--num-envs", type=positive_int, nargs="+", default=[50, 500, 5000])
     bench.add_argument("--steps", type=int_at_least(2), default=100)
     bench.add_argument("--device", default="cpu")
-    bench.add_argument("--threads", type=positive_int, default=1)
+    bench.add_argument("--threads", type=thread_count, default=1)
     bench.add_argument("--json", action="store_true")
     return parser
 
@@ -147,8 +168,8 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
                        + (" (give --scenario random_layout)" if base is not None else ""))
     if args.layout_seed is not None and not (layouts or getattr(args, "random_layouts", False)):
         raise CliError("argument --layout-seed: only the random_layout scenario"
-                       + (" and train neat --random-layouts" if hasattr(args, "random_layouts") else "")
-                       + " take it")
+                       + (" and train neat --random-layouts take it" if hasattr(args, "random_layouts")
+                          else " takes it"))
     try:
         if base is not None:
             return base.replace(**overrides)
@@ -203,13 +224,16 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
 
         if args.trace is not None:
             _check_writable(Path(args.trace), "--trace")
+            if Path(args.trace).resolve() == Path(args.champion).resolve():
+                raise CliError(f"argument --trace: {args.trace} is the champion file itself; give another "
+                               "name")
 
         def scenario(stored):
             return scenario_from_args(args, base=None if args.scenario else stored)
 
         try:
             out = evaluate_champion(args.champion, scenario, device=device, trace=args.trace)
-        except ScenarioMismatch as e:
+        except ScenarioMismatch as e:  # the stored scenario matches its champion (load_champion checks)
             raise CliError(f"argument --scenario: {e}") from e
         except ArgumentError as e:  # the champion file's flaws ("champion: ...")
             raise CliError(f"argument {e}") from e
@@ -293,6 +317,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"prosky: error: {e}\n")
     except OSError as e:  # not an argument's fault (a full disk, a dead worker): no traceback, exit 1
         parser.exit(1, f"prosky: error: {e}\n")
+    except (MemoryError, RuntimeError) as e:
+        if not isinstance(e, MemoryError) and not _out_of_memory(e):
+            raise
+        parser.exit(1, f"prosky: error: out of memory ({_last_line(e)}); a smaller run (fewer envs, genomes "
+                       "or users) needs less\n")
     except RunStopped as e:  # the summary of what was done still goes out, then a non-zero exit
         out, stopped = e.out, str(e)
     if args.json:
@@ -306,6 +335,18 @@ def main(argv: list[str] | None = None) -> int:
     if stopped:
         parser.exit(1, f"prosky: error: {stopped}\n")
     return 0
+
+
+def _out_of_memory(e: BaseException) -> bool:
+    """Whether `e` is torch's failure to allocate a tensor (CPU or CUDA)."""
+    import torch
+
+    return isinstance(e, torch.OutOfMemoryError) or "can't allocate memory" in str(e)
+
+
+def _last_line(e: BaseException) -> str:
+    text = str(e).strip()
+    return text.splitlines()[-1] if text else e.__class__.__name__
 
 
 def _json_default(o):

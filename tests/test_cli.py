@@ -106,6 +106,11 @@ def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
     (("evaluate", "oracle", "--scenario", "random_layout", "--num-users", "17"), "--num-users"),
     (("train", "neat", "--logdir", "/proc/prosky-test/run", "--generations", "1", "--pop-size", "4"),
      "--logdir"),
+    (("train", "neat", "--random-layouts", "--layout-seed", str(2**63), "--generations", "1"),
+     "--layout-seed"),
+    (("evaluate", "soa", "--scenario", "random_layout", "--layout-seed", "-5"), "--layout-seed"),
+    (("evaluate", "soa", "--threads", "100000"), "--threads"),
+    (("bench", "--threads", "100000"), "--threads"),
 ])
 def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -229,6 +234,43 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
             torch.jit.save(module, str(damaged), _extra_files={"prosky.json": blob})
             code, out, err = run_main(["evaluate", "model", str(damaged), "--json"], capsys)
             assert code == 2 and "error: argument champion:" in err and flaw in err, err
+    # modules that are no champion's, under a champion's prosky.json: named before the episode
+    meta = {"prosky.json": ""}
+    torch.jit.load(champion, _extra_files=meta)
+
+    class Scores(torch.nn.Module):
+        def __init__(self, width: int, dtype: torch.dtype, value: float) -> None:
+            super().__init__()
+            self.width, self.dtype, self.value = width, dtype, value
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return torch.full((x.shape[0], self.width), self.value, dtype=self.dtype)
+
+    for module, flaw in ((Scores(100, torch.float32, 0.0), "returns a torch.float32 tensor of shape "
+                                                           "[1, 100]"),
+                         (Scores(32, torch.int64, 0.0), "returns a torch.int64 tensor of shape [1, 32]"),
+                         (Scores(32, torch.float32, float("nan")), "returns non-finite scores"),
+                         (torch.nn.Linear(7, 32), "fails on an observation of shape [1, 11] (RuntimeError: "
+                                                  "mat1 and mat2 shapes cannot be multiplied")):
+        foreign = tmp_path / "foreign.pt"
+        torch.jit.save(torch.jit.script(module), str(foreign), _extra_files=meta)
+        code, out, err = run_main(["evaluate", "model", str(foreign), "--json"], capsys)
+        assert code == 2 and f"error: argument champion: {foreign}'s module {flaw}" in err, err
+    # a prosky.json whose counts contradict its own scenario names the champion, not --scenario
+    contradicting = json.loads(meta["prosky.json"])
+    contradicting["actions"]["n_actions"] = 31
+    damaged = tmp_path / "damaged.pt"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.jit.save(torch.jit.load(champion), str(damaged),
+                       _extra_files={"prosky.json": json.dumps(contradicting)})
+    code, out, err = run_main(["evaluate", "model", str(damaged), "--json"], capsys)
+    assert code == 2 and "error: argument champion: " in err and "contradicts itself: its scenario has " \
+        "n_actions 32, its 'actions' says 31" in err, err
+    # the trace may not replace the champion it traces
+    code, out, err = run_main(["evaluate", "model", champion, "--trace", champion], capsys)
+    assert code == 2 and "error: argument --trace: " in err and "is the champion file itself" in err, err
+    assert torch.jit.load(champion) is not None
     # a file that is no TorchScript archive: the argument named once
     junk = tmp_path / "junk.pt"
     junk.write_text("not a champion")
@@ -287,6 +329,13 @@ def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, c
                               capsys)
     again = last_json(out)
     assert code == 0 and again["generations"] == 1 and again["fitness"] == first["fitness"], err
+
+
+def test_running_out_of_memory_is_a_message_not_a_traceback(capsys):
+    # 10^15 envs need some 32 PB, beyond any address space: the first allocation fails at once
+    code, out, err = run_main(["bench", "--num-envs", str(10**15), "--steps", "2", "--json"], capsys)
+    assert code == 1 and out == "" and err.startswith("prosky: error: out of memory (") and \
+        "can't allocate memory" in err, err
 
 
 @pytest.mark.parametrize("command, target", [

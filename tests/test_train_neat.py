@@ -414,6 +414,31 @@ def test_damaged_checkpoints_are_named(tmp_path):
             NeatTrainer(scn, cfg, [0]).load_state(bad)
     with pytest.raises(MissingFileError, match="--resume: no checkpoint"):
         read_checkpoint(tmp_path / "none.pkl")
+    # fields of the wrong type or size, as a hand-edited pickle may hold
+    good = tmp_path / "good.pkl"
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=good)
+    state = read_checkpoint(good)
+    for change, flaw in (({"env_rng": torch.zeros(5, dtype=torch.uint8)}, "env_rng: tensor("),
+                         ({"history": None}, "history: None"), ({"env_steps": "x"}, "env_steps: 'x'"),
+                         ({"compile": "yes"}, "compile: 'yes'"), ({"device": "tpu"}, "device: 'tpu'"),
+                         ({"envs_per_genome": "1"}, "envs_per_genome: '1'"),
+                         ({"populations": state["populations"] * 2}, "populations: [")):
+        bad.write_bytes(pickle.dumps({**state, **change}))
+        damaged = re.escape(f"--resume: {bad} is a damaged checkpoint ({flaw}")
+        with pytest.raises(ArgumentError, match=damaged):
+            read_checkpoint(bad)
+
+
+def test_resume_of_another_scenario_names_the_scenario_not_the_config(tmp_path):
+    """A scenario with more users also sizes the NEAT config's inputs and outputs: the scenario is what
+    the user changed, so it is what the refusal names."""
+    scn, cfg = small(pop=8)
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
+    paper = presets.paper()
+    other = NeatTrainer(paper, neat_config_for(paper, pop_size=8), [0])
+    with pytest.raises(ArgumentError, match=r"--resume: the checkpoint's run differs from this one "
+                                            r"\(checkpoint -> this run: scenario "):
+        other.load_state(tmp_path / "ck.pkl")
 
 
 def test_resume_names_the_config_keys_that_differ(tmp_path):

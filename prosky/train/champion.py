@@ -75,9 +75,14 @@ def _check_meta(text: str, path: Path) -> dict:
         if not isinstance(meta.get(key), dict) or (sub and sub not in meta[key]):
             raise ArgumentError(f"{where} lacks {key!r}" + (f" with {sub!r}" if sub else ""))
     try:
-        Scenario.from_dict(meta["scenario"])
+        scenario = Scenario.from_dict(meta["scenario"])
     except (TypeError, ValueError) as e:
         raise ArgumentError(f"{where} holds an unreadable scenario ({e})") from e
+    own = {"observation": ("dim", obs_dim(scenario)), "actions": ("n_actions", scenario.num_actions)}
+    for key, (sub, value) in own.items():
+        if meta[key][sub] != value or isinstance(meta[key][sub], bool):
+            raise ArgumentError(f"{where} contradicts itself: its scenario has {sub} {value}, its {key!r} "
+                                f"says {meta[key][sub]!r}")
     return meta
 
 

@@ -210,14 +210,14 @@ class NeatTrainer:
             engine = next((k for k, v in ENGINES.items() if type(state["populations"][0]) is v), "?")
             raise ArgumentError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
                                 f"--engine {self.engine}")
-        if state["populations"][0].config != self.config:
-            diff = "; ".join(state["populations"][0].config.differences(self.config))
-            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs "
-                                f"from this run's (checkpoint -> this run: {diff})")
         differ = _run_differences(state, self)
         if differ:
             raise ArgumentError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this "
                                 f"run: {'; '.join(differ)})")
+        if state["populations"][0].config != self.config:
+            diff = "; ".join(state["populations"][0].config.differences(self.config))
+            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs "
+                                f"from this run's (checkpoint -> this run: {diff})")
         ran_on, here = checkpoint_device(state), self.env.device.type
         if ran_on != here:
             raise ArgumentError(f"--device: the checkpoint's generations ran on {ran_on}, this run's device "
@@ -263,7 +263,30 @@ def read_checkpoint(path: str | Path) -> dict:
     if missing or not isinstance(state["populations"], list) or not state["populations"]:
         raise ArgumentError(f"--resume: {path} is a damaged checkpoint ("
                             + (f"no {', '.join(missing)}" if missing else "no populations") + ")")
+    flawed = _flawed_fields(state)
+    if flawed:
+        raise ArgumentError(f"--resume: {path} is a damaged checkpoint ({'; '.join(flawed)})")
     return state
+
+
+def _flawed_fields(state: dict) -> list[str]:
+    """The checkpoint fields whose type or size `NeatTrainer.save` never writes."""
+    def count(v) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    seeds, rng = state["seeds"], state["env_rng"]
+    checks = {
+        "seeds": isinstance(seeds, list) and bool(seeds) and all(count(s) for s in seeds),
+        "populations": isinstance(seeds, list) and len(state["populations"]) == len(seeds),
+        "envs_per_genome": count(state["envs_per_genome"]) and state["envs_per_genome"] >= 1,
+        "env_steps": count(state["env_steps"]),
+        "history": isinstance(state["history"], list),
+        "env_rng": isinstance(rng, torch.Tensor) and rng.dtype == torch.uint8 and rng.dim() == 1
+        and len(rng) in (16, len(torch.Generator().get_state())),  # a CUDA or a CPU generator's state
+        "compile": state.get("compile") in (None, True, False),
+        "device": state.get("device") in (None, "cpu", "cuda"),
+    }
+    return [f"{k}: {state.get(k)!r:.40}" for k, ok in checks.items() if not ok]
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:

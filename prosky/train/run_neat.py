@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..baselines.oracle import episode_bound_gbps
+from ..cli import MAX_SEED
 from ..errors import ArgumentError
 from ..neat import CompleteExtinctionException
 from ..neat.compile import compile_genome
@@ -26,8 +27,6 @@ def default_logdir(scenario_name: str, algo: str, seed: int) -> Path:
     return Path("runs") / f"{scenario_name}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-#: Largest --seed (with --seeds, the last population's): numpy's and torch's generators take 64 bits.
-MAX_SEED = 2**63 - 1
 
 #: Files that mark a folder as holding a training run.
 RUN_FILES = ("checkpoint.pkl", "champion.pt", "champion.png")
