@@ -308,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(args.threads)
     from .train.run_neat import RunStopped
+    from .train.worker import WorkerError
 
     handlers = {"evaluate": cmd_evaluate, "train": cmd_train, "bench": cmd_bench}
     stopped = None
@@ -315,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         out = handlers[args.command](args)
     except CliError as e:
         parser.exit(2, f"prosky: error: {e}\n")
-    except OSError as e:  # not an argument's fault (a full disk, a dead worker): no traceback, exit 1
+    except (OSError, WorkerError) as e:  # not an argument's fault (a full disk, a killed worker process)
         parser.exit(1, f"prosky: error: {e}\n")
     except (MemoryError, RuntimeError) as e:
         if not isinstance(e, MemoryError) and not _out_of_memory(e):

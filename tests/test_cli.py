@@ -331,6 +331,19 @@ def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, c
     assert code == 0 and again["generations"] == 1 and again["fitness"] == first["fitness"], err
 
 
+def test_a_failed_worker_process_is_a_message_not_a_traceback(tmp_path, capsys, monkeypatch):
+    from prosky.train.worker import WorkerError
+
+    def killed(*args, **kwargs):
+        raise WorkerError("episode worker (pid 1) exited with code -9 before returning its results")
+
+    monkeypatch.setattr("prosky.train.neat_trainer.NeatTrainer.run", killed)
+    code, out, err = run_main(["train", "neat", "--generations", "2", "--pop-size", "4", "--compile", "off",
+                               "--no-progress", "--logdir", str(tmp_path / "run")], capsys)
+    assert code == 1, err
+    assert err == "prosky: error: episode worker (pid 1) exited with code -9 before returning its results\n"
+
+
 def test_running_out_of_memory_is_a_message_not_a_traceback(capsys):
     # 10^15 envs need some 32 PB, beyond any address space: the first allocation fails at once
     code, out, err = run_main(["bench", "--num-envs", str(10**15), "--steps", "2", "--json"], capsys)

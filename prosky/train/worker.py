@@ -37,6 +37,11 @@ def usable_cpus() -> int:
 Job = tuple[tuple[np.ndarray, ...], PopulationSpec]
 
 
+class WorkerError(RuntimeError):
+    """A worker process died before returning its results, or its episodes raised (the child's traceback
+    is in the message)."""
+
+
 class EpisodeWorker:
     """A child process holding a copy of `runner`; `submit` jobs (loaded parameters as numpy arrays and
     their spec), then `collect` their (fitness, SE) while the parent runs its own blocks.
@@ -72,7 +77,7 @@ class EpisodeWorker:
         self._pending += 1
 
     def collect(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """(fitness, SE) of each submitted block, in order; raises RuntimeError if the child failed."""
+        """(fitness, SE) of each submitted block, in order; raises WorkerError if the child failed."""
         if self._pending == 0:
             raise RuntimeError("EpisodeWorker.collect: nothing was submitted")
         self._pending -= 1
@@ -81,13 +86,13 @@ class EpisodeWorker:
         except (EOFError, OSError) as e:
             raise self._exited() from e
         if status != "ok":
-            raise RuntimeError(f"episode worker (pid {self._proc.pid}) failed:\n{payload}")
+            raise WorkerError(f"episode worker (pid {self._proc.pid}) failed:\n{payload}")
         return [(torch.from_numpy(f), torch.from_numpy(se)) for f, se in payload]
 
-    def _exited(self) -> RuntimeError:
+    def _exited(self) -> WorkerError:
         self._proc.join(1.0)
-        return RuntimeError(f"episode worker (pid {self._proc.pid}) exited with code {self._proc.exitcode} "
-                            "before returning its results")
+        return WorkerError(f"episode worker (pid {self._proc.pid}) exited with code {self._proc.exitcode} "
+                           "before returning its results")
 
     def close(self) -> None:
         """Stop the child (also done when this object is garbage-collected)."""
