@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from prosky.neat.compile_population import PopulationModule, population_forward
+from prosky.neat.batched_population import PopulationModule, population_forward
 from prosky.neat.config import Config
 from prosky.neat.mutation import mutate
 from prosky.neat.population import Population

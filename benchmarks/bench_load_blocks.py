@@ -29,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_load import module_at  # noqa: E402
 
-from prosky.neat.compile_population import PopulationModule  # noqa: E402
+from prosky.neat.batched_population import PopulationModule  # noqa: E402
 from prosky.neat.tables import TablePopulation  # noqa: E402
 from prosky.sim import presets  # noqa: E402
 from prosky.train.evaluator import MIN_DEPTH, MIN_HIDDEN  # noqa: E402

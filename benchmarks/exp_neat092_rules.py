@@ -51,7 +51,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_quality  # noqa: E402
 
-import prosky.neat.compile_population as compile_population  # noqa: E402
+import prosky.neat.batched_population as batched_population  # noqa: E402
 import prosky.train.run_neat as run_neat  # noqa: E402
 from prosky.neat.compile import ACTIVATION_NAMES, IDENTITY, RELU, name_id  # noqa: E402
 from prosky.neat.innovation import InnovationTracker  # noqa: E402
@@ -136,7 +136,7 @@ class Genomes092:
         return self.source.node_names(p, key)
 
 
-PLAN_2_0, COMPILE_2_0 = compile_population.plan_population, run_neat.compile_genome
+PLAN_2_0, COMPILE_2_0 = batched_population.plan_population, run_neat.compile_genome
 
 
 def plan_population_092(genomes, input_keys, output_keys, act_id, agg_id):
@@ -209,10 +209,10 @@ def check_feed_forward_092(config) -> None:
             c.enabled = c.enabled and rng.random() < 0.25
     x = torch.from_numpy(rng.normal(0.0, 30.0, (len(genomes), 4, config.genome.num_inputs)))
     # plan_population is patched here
-    ours = compile_population.PopulationModule(genomes, config, dtype=torch.float64)(x)
-    compile_population.plan_population = PLAN_2_0
-    two = compile_population.PopulationModule(genomes, config, dtype=torch.float64)(x)
-    compile_population.plan_population = plan_population_092
+    ours = batched_population.PopulationModule(genomes, config, dtype=torch.float64)(x)
+    batched_population.plan_population = PLAN_2_0
+    two = batched_population.PopulationModule(genomes, config, dtype=torch.float64)(x)
+    batched_population.plan_population = plan_population_092
     worst = 0.0
     for p, g in enumerate(genomes):
         one = compile_genome_092(g, config, dtype=torch.float64)(x[p])
@@ -231,7 +231,7 @@ RULES = {"none": [], "sources": [("draw_source", draw_source_092)],
          "split-bias": [("SPLIT_NODE_BIAS", None)], "crossover-pairing": [("_matches", _matches_092)],
          "crossover-enabled": [], "crossover": [("_matches", _matches_092)]}
 RULES["all"] = [p for rule in list(RULES.values()) for p in rule]
-RULES["feed-forward"] = []  # patches compile_population and run_neat, not variation (main)
+RULES["feed-forward"] = []  # patches batched_population and run_neat, not variation (main)
 RULES["split-keys"] = []  # patches InnovationTracker (main)
 RULES["0.92"] = RULES["all"]  # and the two above (main)
 ENABLED_5050 = ("crossover-enabled", "crossover", "all", "feed-forward", "0.92")
@@ -256,7 +256,7 @@ def main() -> None:
     if args.rule in ("split-keys", "0.92"):
         InnovationTracker.split_node_key = fresh_split_key
     if args.rule in ("feed-forward", "0.92"):  # looked up in those modules' globals at each call
-        compile_population.plan_population = plan_population_092
+        batched_population.plan_population = plan_population_092
         run_neat.compile_genome = compile_genome_092
         check_feed_forward_092(neat_config_for(presets.reference_code()))
     out = Path(args.out or f"runs/exp_neat092_{args.rule}.json")

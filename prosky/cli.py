@@ -188,20 +188,12 @@ def _name_option(msg: str) -> str:
 
 
 def _device(text: str):
-    import torch
+    from .devices import checked_device
 
     try:
-        dev = torch.device(text)
-    except RuntimeError as e:
-        raise CliError(f"argument --device: {e}") from e
-    if dev.type not in ("cpu", "cuda"):
-        raise CliError(f"argument --device: {text!r} is a {dev.type} device; prosky runs on cpu or cuda")
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise CliError("argument --device: CUDA is not available on this machine")
-    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        raise CliError(f"argument --device: {text!r}, but this machine has {torch.cuda.device_count()} "
-                       "CUDA device(s)")
-    return dev
+        return checked_device(text)
+    except ValueError as e:  # "device: ..."
+        raise CliError(f"argument --{e}") from e
 
 
 def _check_writable(path: Path, option: str) -> None:

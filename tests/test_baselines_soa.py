@@ -67,3 +67,8 @@ def test_soa_no_nan_over_power(preset: str, p: float) -> None:
 def test_soa_al_hourani_not_implemented() -> None:
     with pytest.raises(NotImplementedError, match="al_hourani"):
         soa(presets.paper(los_model="al_hourani"))
+
+
+def test_soa_height_must_be_finite() -> None:
+    with pytest.raises(ValueError, match="h: must be a finite number"):
+        soa(presets.reference_code(), h=math.nan)

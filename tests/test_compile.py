@@ -13,6 +13,7 @@ import torch
 from _genomes import edge_case_genome, make_config, random_genomes
 
 from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
+from prosky.neat.batched_population import PopulationModule, plan_genome, population_forward
 from prosky.neat.compile import (
     ACTIVATION_NAMES,
     AGGREGATION_NAMES,
@@ -20,7 +21,6 @@ from prosky.neat.compile import (
     compile_population,
     required_graph,
 )
-from prosky.neat.compile_population import PopulationModule, plan_genome, population_forward
 from prosky.neat.config import Config
 from prosky.neat.feedforward import activate
 from prosky.neat.genes import ConnectionGene, NodeGene
@@ -250,3 +250,32 @@ def test_output_sources_switch_to_the_full_layout_and_match_reference():
     check(mixed)
     assert pop.load(genomes) is False and not pop.spec.hidden_sources  # no flip back
     check(genomes)
+
+
+def test_modules_name_a_wrong_observation():
+    """An observation of another width would be read as node values (an extra column as output 0), one
+    of another shape or dtype fail deep inside torch: both modules say what they expect instead."""
+    config = make_config(("relu",), ("sum",))
+    genomes = random_genomes(config, 3, seed=1)
+    n_in = config.genome.num_inputs
+    one = compile_genome(genomes[0], config)
+    for module in (one, torch.jit.script(one)):
+        with pytest.raises(Exception, match=rf"obs: expected shape \[B, {n_in}\], got \[2, {n_in + 1}\]"):
+            module(torch.zeros(2, n_in + 1))
+    batched = PopulationModule(genomes, config)
+    for obs, message in ((torch.zeros(2, 4, n_in), r"obs: expected shape \[3, E, "),
+                         (torch.zeros(3, 4, n_in + 1), r"obs: expected shape \[3, E, "),
+                         (torch.zeros(5, n_in), r"obs: expected shape \[3, E, "),
+                         (torch.zeros(3, 4, n_in, dtype=torch.float64), "obs: expected torch.float32")):
+        with pytest.raises(ValueError, match=message):
+            batched(obs)
+    assert batched(torch.zeros(6, n_in)).shape == (3, 2, config.genome.num_outputs)
+
+
+def test_compile_population_stays_the_function_once_the_trainer_is_imported():
+    """The batched module's file must not share the function's name: importing it would rebind
+    prosky.neat.compile_population to the module (the README's `from prosky.neat import ...`)."""
+    code = ("import prosky.train.neat_trainer, prosky.neat.batched_population\n"
+            "from prosky.neat import compile_population\n"
+            "assert callable(compile_population) and compile_population.__name__ == 'compile_population'")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)

@@ -18,13 +18,13 @@ import pytest
 import torch
 from _genomes import edge_case_genome, make_config, random_genomes
 
+from prosky.neat.batched_population import PopulationModule
 from prosky.neat.compile import ACTIVATION_NAMES, AGGREGATION_NAMES, RELU, SUM
-from prosky.neat.compile_population import PopulationModule
 from prosky.neat.config import Config
 from prosky.neat.genes import ConnectionGene, NodeGene
 from prosky.neat.genome import Genome
 
-cp = importlib.import_module("prosky.neat.compile_population")
+cp = importlib.import_module("prosky.neat.batched_population")
 plan = importlib.import_module("prosky.neat.population_plan")
 PUBLISHED = Path(__file__).resolve().parents[1] / "prosky" / "data" / "prosky-published.ini"
 

@@ -15,7 +15,7 @@ import torch
 from _genomes import PUBLISHED, make_config, random_genomes
 
 from prosky.neat import Config, Population, activate
-from prosky.neat.compile_population import PopulationModule
+from prosky.neat.batched_population import PopulationModule
 from prosky.neat.genome import configure_crossover
 from prosky.neat.graphs import creates_cycle
 from prosky.neat.mutation import mutate

@@ -213,3 +213,20 @@ def test_compiled_step_matches_eager() -> None:
         torch.testing.assert_close(r1, r2, rtol=1e-12, atol=1e-12)
         torch.testing.assert_close(i1["se"], i2["se"], rtol=1e-12, atol=1e-12)
         assert torch.equal(t1, t2)
+
+
+def test_env_arguments_are_checked_by_name() -> None:
+    scn = presets.reference_code(num_steps=5)
+    for kwargs, message in (({"seed": 1.7}, "seed: must be None or an integer"),
+                            ({"seed": 2**70}, "seed: must be None or an integer"),
+                            ({"device": "meta"}, "device: 'meta' is a meta device"),
+                            ({"device": "no-such-device"}, "device: ")):
+        with pytest.raises(ValueError, match=message):
+            UavNomaEnv(scn, **kwargs)
+    with pytest.raises(ValueError, match="scenario: must be a Scenario"):
+        UavNomaEnv(None)
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="device: CUDA is not available"):
+            UavNomaEnv(scn, device="cuda")
+    with pytest.raises(ValueError, match="num_pairs: must be an integer >= 0"):
+        num_actions(-1)

@@ -395,6 +395,22 @@ def test_a_checkpoint_resumes_only_on_its_device_type(tmp_path):
         assert len(torch.Generator(device="cuda").get_state()) == len(philox)
 
 
+def test_trainer_arguments_are_checked_by_name():
+    scn, cfg = small(pop=4)
+    for kwargs, message in (({"seeds": [0, 0]}, "seeds: must differ"),
+                            ({"seeds": []}, "seeds: must be one or"),
+                            ({"seeds": ["a"]}, "seeds: must be one or"),
+                            ({"seeds": [0], "envs_per_genome": 0}, "envs_per_genome: must be an integer"),
+                            ({"seeds": [0], "layouts": [[0.0, 0.0]]}, "layouts: must be a tensor")):
+        with pytest.raises(ValueError, match=message):
+            NeatTrainer(scn, cfg, **kwargs)
+    six = presets.random_layout(num_users=6, num_steps=5)
+    with pytest.raises(ValueError, match="config: its genomes have 11 inputs and 32 outputs, the scenario"):
+        NeatTrainer(six, cfg, [0])
+    with pytest.raises(ValueError, match="chunk: must be an integer >= 1"):
+        PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, chunk=0, episode_loop=False)
+
+
 def test_damaged_checkpoints_are_named(tmp_path):
     from prosky.train.neat_trainer import read_checkpoint
 

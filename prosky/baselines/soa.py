@@ -23,6 +23,8 @@ from .split import FEAS_TOL, scenario_clusters, snr_at
 
 def soa_position(scenario: Scenario, h: float = 50.0) -> tuple[float, float, float]:
     """The SoA hover point (x, y, h): users' centroid (truncated on the code's grid), h clamped."""
+    if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h):
+        raise ValueError(f"h: must be a finite number of metres, got {h!r}")
     s = scenario
     xs, ys = zip(*s.users, strict=True)
     x, y = sum(xs) / len(xs), sum(ys) / len(ys)

@@ -6,7 +6,7 @@ an output, and evaluates ``networkx.topological_generations`` layer by layer; ev
 per-node reference ``prosky.neat.activate``, but for one case that random weights never meet: maxabs
 over inputs of exactly equal magnitude and opposite sign gives the positive one, where the reference
 (as neat-python's ``max(key=abs)``) gives the first in connection order. The module scripts and traces;
-a saved TorchScript file needs only torch to load. ``compile_population`` (in ``compile_population.py``)
+a saved TorchScript file needs only torch to load. ``compile_population`` (in ``batched_population.py``)
 batches P genomes.
 """
 
@@ -149,7 +149,9 @@ def required_graph(genome: Any, config: Any) -> nx.DiGraph:
         raise ValueError("genome: the enabled connections feeding the outputs contain a cycle")
     for n in pruned:
         if n not in inputs and n not in genome.nodes:
-            raise ValueError(f"genome: connection references node {n}, which has no node gene")
+            raise ValueError(f"genome: connection references node {n}, which has no node gene"
+                             + (f" (negative keys are inputs, and the config has {len(inputs)}: a genome of "
+                                "another config?)" if n < 0 else ""))
     return pruned
 
 
@@ -184,13 +186,18 @@ class GenomeLayer(nn.Module):
 class GenomeModule(nn.Module):
     """One genome's network: obs [B, n_in] -> outputs [B, n_out] in output_keys order."""
 
-    def __init__(self, layers: list[GenomeLayer], out_index: Tensor) -> None:
+    def __init__(self, layers: list[GenomeLayer], out_index: Tensor, num_inputs: int) -> None:
         super().__init__()
         self.layers = nn.ModuleList(layers)
         self.register_buffer("out_index", out_index)  # [n_out] long, state columns
+        self.num_inputs = num_inputs
 
     def forward(self, x: Tensor) -> Tensor:
-        """x [B, n_in] -> [B, n_out]."""
+        """x [B, n_in] -> [B, n_out]; a ValueError for any other shape (an extra column would otherwise be
+        read as a node's value)."""
+        if not torch.jit.is_tracing() and (x.dim() != 2 or x.shape[1] != self.num_inputs):  # a trace fixes it
+            raise ValueError("obs: expected shape [B, " + str(self.num_inputs) + "], got "
+                             + str(list(x.shape)))
         state = x
         for layer in self.layers:
             state = layer(state)
@@ -228,11 +235,11 @@ def compile_genome(genome: Any, config: Any, dtype: torch.dtype = torch.float32,
         for n in nodes:
             column[n] = len(column)
     out_index = torch.tensor([column[o] for o in gc.output_keys], dtype=torch.long)
-    return GenomeModule(layers, out_index).to(device=device, dtype=dtype)
+    return GenomeModule(layers, out_index, len(inputs)).to(device=device, dtype=dtype)
 
 
 def compile_population(genomes: Any, config: Any, **kwargs: Any) -> nn.Module:
-    """All genomes as one batched module (see ``prosky.neat.compile_population.PopulationModule``)."""
-    from prosky.neat.compile_population import PopulationModule
+    """All genomes as one batched module (see ``prosky.neat.batched_population.PopulationModule``)."""
+    from prosky.neat.batched_population import PopulationModule
 
     return PopulationModule(genomes, config, **kwargs)

@@ -68,7 +68,8 @@ def plan_genome(genome: Any, input_keys: Sequence[int], output_keys: Sequence[in
     nodes = genome.nodes
     for n in depth:
         if n not in nodes:
-            raise ValueError(f"genome: connection references node {n}, which has no node gene")
+            raise ValueError(f"genome: connection references node {n}, which has no node gene"
+                             + (" (negative keys are inputs: a genome of another config?)" if n < 0 else ""))
     out_set = set(output_keys)
     hidden = sorted(n for n in depth if n not in out_set)
     fan_in = max([len(preds.get(n, ())) for n in depth], default=0)

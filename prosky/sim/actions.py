@@ -10,6 +10,8 @@ XY_SIGNS = ((1, 1), (-1, -1), (-1, 1), (1, -1))
 
 def num_actions(num_pairs: int) -> int:
     """8 * 2**K actions for K two-user clusters."""
+    if not isinstance(num_pairs, int) or isinstance(num_pairs, bool) or num_pairs < 0:
+        raise ValueError(f"num_pairs: must be an integer >= 0, got {num_pairs!r}")
     return 8 * 2**num_pairs
 
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
+from ..devices import checked_device
 from .actions import action_table
 from .channel import path_gain
 from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
@@ -70,9 +72,15 @@ class UavNomaEnv:
             raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         if dtype not in (torch.float32, torch.float64):
             raise ValueError(f"dtype: must be torch.float32 or torch.float64, got {dtype}")
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario: must be a Scenario (see prosky.sim.presets), got "
+                             f"{type(scenario).__name__}")
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool)
+                                 or not 0 <= seed < 2**63):
+            raise ValueError(f"seed: must be None or an integer in [0, 2^63 - 1], got {seed!r}")
         self.scenario = scenario
         self.num_envs = num_envs
-        self.device = torch.device(device)
+        self.device = checked_device(device)
         self.dtype = dtype
         self.validate_actions = validate_actions
         self.generator = torch.Generator(device=self.device)

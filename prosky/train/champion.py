@@ -9,6 +9,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_atomic
+from ..devices import checked_device
 from ..errors import ArgumentError, MissingFileError
 from ..sim import Scenario
 from ..sim.actions import action_table
@@ -48,6 +49,7 @@ def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.ji
     """Load a champion file: (module, metadata); an ArgumentError (MissingFileError) naming the file and
     the flaw if it is not one."""
     path = Path(path)
+    checked_device(map_location)  # a bad device is not the file's fault
     if not path.is_file():
         raise MissingFileError(f"champion: no file at {path}")
     extra = {META_FILE: ""}

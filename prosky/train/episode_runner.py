@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from ..neat.compile_population import PopulationParams, PopulationSpec, population_forward
+from ..neat.batched_population import PopulationParams, PopulationSpec, population_forward
 from ..sim import UavNomaEnv
 
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from ..neat.compile_population import PopulationModule, PopulationParams
+from ..neat.batched_population import PopulationModule, PopulationParams
 from ..sim import UavNomaEnv
 from .episode_runner import EpisodeRunner
 from .worker import EpisodeWorker, can_fork, usable_cpus
@@ -136,6 +136,8 @@ class PopulationEvaluator:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         if block is not None and (not isinstance(block, int) or isinstance(block, bool) or block < 1):
             raise ValueError(f"block: must be an integer >= 1 or None, got {block!r}")
+        if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
+            raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
         T = env.scenario.num_steps
         cpu = env.device.type == "cpu"
         self.episode_loop = cpu if episode_loop is None else bool(episode_loop)

@@ -7,6 +7,7 @@ import pickle
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from ..atomic import write_atomic
@@ -67,6 +68,25 @@ class NeatTrainer:
                  processes: int | None = None) -> None:
         if engine not in ENGINES:
             raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
+        seeds = list(seeds)
+        def seed_ok(s) -> bool:
+            return isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0
+
+        if not seeds or not all(seed_ok(s) for s in seeds):
+            raise ValueError(f"seeds: must be one or more integers >= 0, got {seeds!r}")
+        if len(set(seeds)) < len(seeds):
+            raise ValueError(f"seeds: must differ (a repeated seed evolves the same population twice), got "
+                             f"{seeds!r}")
+        if not isinstance(envs_per_genome, int) or isinstance(envs_per_genome, bool) or envs_per_genome < 1:
+            raise ValueError(f"envs_per_genome: must be an integer >= 1, got {envs_per_genome!r}")
+        if layouts is not None and not isinstance(layouts, torch.Tensor):
+            raise ValueError(f"layouts: must be a tensor [envs_per_genome, users, 2], got "
+                             f"{type(layouts).__name__}")
+        sized = (config.genome.num_inputs, config.genome.num_outputs)
+        if sized != (obs_dim(scenario), scenario.num_actions):
+            raise ValueError(f"config: its genomes have {sized[0]} inputs and {sized[1]} outputs, the "
+                             f"scenario {scenario.name!r} {obs_dim(scenario)} observations and "
+                             f"{scenario.num_actions} actions (neat_config_for(scenario) sizes one to it)")
         self.scenario, self.config, self.seeds = scenario, config, list(seeds)
         self.envs_per_genome, self.engine = envs_per_genome, engine
         self.populations = [ENGINES[engine](config, seed=s) for s in self.seeds]

@@ -13,7 +13,7 @@ import weakref
 import numpy as np
 import torch
 
-from ..neat.compile_population import PopulationParams, PopulationSpec
+from ..neat.batched_population import PopulationParams, PopulationSpec
 from .episode_runner import EpisodeRunner
 
 #: The start method: the child is a copy of the parent (its runner and env), so nothing is pickled or

@@ -163,8 +163,11 @@ class PopulationModule(nn.Module):
         self.aggregations = tuple(sorted({name_id(a, AGGREGATION_NAMES, "aggregation")
                                           for a in gc.aggregation_options}))
         self.sum_path = self.aggregations == (SUM,)
-        if min_hidden < 0 or min_fan_in < 1 or min_depth < 1:
-            raise ValueError("min_hidden must be >= 0, min_fan_in and min_depth >= 1")
+        counts = (min_hidden, min_fan_in, min_depth)
+        if any(not isinstance(v, int) or isinstance(v, bool) for v in counts) or min_hidden < 0 or \
+                min_fan_in < 1 or min_depth < 1:
+            raise ValueError(f"min_hidden must be an integer >= 0, min_fan_in and min_depth integers >= 1, "
+                             f"got {min_hidden!r}, {min_fan_in!r}, {min_depth!r}")
         self.minimum = {"hidden": min_hidden, "fan_in": min_fan_in, "depth": min_depth}
         self.population, self.hidden, self.depth = 0, min_hidden, min_depth
         self.fan_in = 0 if self.sum_path else min_fan_in
@@ -191,7 +194,15 @@ class PopulationModule(nn.Module):
         return PopulationParams(*(getattr(self, name) for name in PopulationParams._fields))
 
     def forward(self, obs: Tensor) -> Tensor:
-        """obs [P, E, n_in] or [P * E, n_in] -> [P, E, n_out]."""
+        """obs [P, E, n_in] or [P * E, n_in] (genome-major) -> [P, E, n_out]; a ValueError for any other
+        shape or another float dtype than the module's."""
+        P, n_in = self.population, self.num_inputs
+        shaped = obs.dim() == 3 and obs.shape[0] == P or obs.dim() == 2 and obs.shape[0] % max(P, 1) == 0
+        if not shaped or obs.shape[-1] != n_in or obs.shape[0] == 0:
+            raise ValueError(f"obs: expected shape [{P}, E, {n_in}] or [{P} * E, {n_in}] (genome-major, "
+                             f"E >= 1), got {list(obs.shape)}")
+        if obs.dtype != self.bias.dtype:
+            raise ValueError(f"obs: expected {self.bias.dtype} like the module's tensors, got {obs.dtype}")
         return population_forward(obs, self.params(), self.spec)
 
     def _allocate(self, P: int) -> None:
