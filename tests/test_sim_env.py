@@ -230,3 +230,16 @@ def test_env_arguments_are_checked_by_name() -> None:
             UavNomaEnv(scn, device="cuda")
     with pytest.raises(ValueError, match="num_pairs: must be an integer >= 0"):
         num_actions(-1)
+
+
+def test_scenarios_whose_snr_overflows_float32_are_refused() -> None:
+    """noise_dbm -400 took the env's float32 rates to inf and NaN; the rule bounds P_T + gains - noise."""
+    base = presets.reference_code()
+    for change in ({"noise_dbm": -400.0}, {"noise_figure_db": -500.0}, {"gain_const": 1e30}):
+        with pytest.raises(ValueError, match=r"noise_dbm: .* a link's SNR at 1 m reaches .* above 300"):
+            base.replace(**change)
+    ok = base.replace(power_dbm=100.0, noise_dbm=-150.0)  # 254 dB: still finite
+    env = UavNomaEnv(ok, num_envs=4, seed=0)
+    env.reset()
+    _, r, _, _, info = env.step(torch.zeros(4, dtype=torch.long))
+    assert torch.isfinite(r).all() and torch.isfinite(info["se"]).all()

@@ -13,6 +13,10 @@ REWARDS = ("paper", "reference_code")
 OBSERVATIONS = ("paper", "reference_code")
 #: Transmit powers the simulator accepts, dBm: the EE sweep's -20..80 with margin.
 POWER_DBM_RANGE = (-100.0, 100.0)
+#: Most a link's SNR may reach at 1 m, dB (P_T + antenna gain + gain_const - noise and noise figure):
+#: float32 overflows at 385 dB, and the env's rates turned to inf and NaN from 387 dB on
+#: (reference_code with noise_dbm lowered in 10 dB steps, ad hoc); the presets give 53-58 dB at 20 dBm.
+MAX_SNR_DB = 300.0
 #: Most users a scenario takes: 8 clusters, 2,048 actions. `prosky evaluate oracle --scenario
 #: random_layout --num-users N` took 10.7 s and 0.68 GB here at N = 16, 19.6 s and 1.35 GB at 17 (one
 #: more cluster); 40 users would need 8 * 2^20 actions.
@@ -238,6 +242,13 @@ def _validate(s: Scenario) -> None:
         v = getattr(s, name)
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
             raise ValueError(f"{name}: must be an integer >= 1, got {v!r}")
+    snr_db = (s.power_dbm + 10 * math.log10(s.mimo_gain) + 10 * math.log10(s.gain_const)
+              - s.noise_dbm - s.noise_figure_db)
+    if snr_db > MAX_SNR_DB:
+        raise ValueError(f"noise_dbm: with noise_figure_db {s.noise_figure_db}, power_dbm {s.power_dbm}, "
+                         f"the antennas and gain_const {s.gain_const} a link's SNR at 1 m reaches "
+                         f"{snr_db:.1f} dB, above {MAX_SNR_DB} (float32 rates overflow near 385 dB), got "
+                         f"noise_dbm {s.noise_dbm}")
     if len(s.users) < 1:
         raise ValueError("users: need at least one user")
     if len(s.users) > MAX_USERS:
