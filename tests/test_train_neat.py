@@ -409,6 +409,10 @@ def test_trainer_arguments_are_checked_by_name():
         NeatTrainer(six, cfg, [0])
     with pytest.raises(ValueError, match="chunk: must be an integer >= 1"):
         PopulationEvaluator(UavNomaEnv(scn, num_envs=4), cfg, 4, chunk=0, episode_loop=False)
+    random_los = scn.replace(los_model="al_hourani")
+    with pytest.warns(UserWarning, match="compile=True: the fused episode needs los_model 'always'"):
+        ev = PopulationEvaluator(UavNomaEnv(random_los, num_envs=4), cfg, 4, compile=True)
+    assert ev.compile is False
 
 
 def test_damaged_checkpoints_are_named(tmp_path):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 
 from ..neat.batched_population import PopulationModule, PopulationParams
@@ -150,6 +152,10 @@ class PopulationEvaluator:
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
         self.compile = compile and env.scenario.los_model == "always"
+        if compile and not self.compile:
+            warnings.warn(f"compile=True: the fused episode needs los_model 'always' (this scenario's "
+                          f"{env.scenario.los_model!r} draws LoS at random every step); evaluating eagerly",
+                          stacklevel=2)
         if processes is None:
             processes = default_processes(env, self.compile, n_genomes)
         if not isinstance(processes, int) or isinstance(processes, bool) or processes < 1:
