@@ -15,3 +15,12 @@ class ArgumentError(ValueError):
 
 class MissingFileError(ArgumentError, FileNotFoundError):
     """A file a named argument points to is not there (also a FileNotFoundError)."""
+
+
+def check_count(name: str, value: object, low: int = 1, or_none: bool = False) -> None:
+    """A ValueError "NAME: must be an integer >= LOW[ or None], got VALUE" unless ``value`` is an int (not a
+    bool) of at least ``low``, or None where ``or_none``."""
+    if or_none and value is None:
+        return
+    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+        raise ValueError(f"{name}: must be an integer >= {low}{' or None' if or_none else ''}, got {value!r}")

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import torch
 
+from ..errors import check_count
+
 #: (dx, dy) signs by j mod 4, in the published order.
 XY_SIGNS = ((1, 1), (-1, -1), (-1, 1), (1, -1))
 
 
 def num_actions(num_pairs: int) -> int:
     """8 * 2**K actions for K two-user clusters."""
-    if not isinstance(num_pairs, int) or isinstance(num_pairs, bool) or num_pairs < 0:
-        raise ValueError(f"num_pairs: must be an integer >= 0, got {num_pairs!r}")
+    check_count("num_pairs", num_pairs, 0)
     return 8 * 2**num_pairs
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from ..devices import checked_device
+from ..errors import check_count
 from .actions import action_table
 from .channel import path_gain
 from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
@@ -68,8 +69,7 @@ class UavNomaEnv:
                  dtype: torch.dtype = torch.float32, seed: int | None = 0,
                  users: torch.Tensor | None = None, validate_actions: bool = True,
                  compile: bool = False) -> None:
-        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
-            raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
+        check_count("num_envs", num_envs)
         if dtype not in (torch.float32, torch.float64):
             raise ValueError(f"dtype: must be torch.float32 or torch.float64, got {dtype}")
         if not isinstance(scenario, Scenario):

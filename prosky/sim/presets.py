@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import torch
 
+from ..errors import check_count
 from .scenario import Scenario
 
 #: Users of the published code on its 0..99 integer grid.
@@ -48,8 +49,7 @@ def paper(**overrides) -> Scenario:
 def random_layout(seed: int = 0, num_users: int = 4, base: str = "paper", **overrides) -> Scenario:
     """`num_users` users drawn uniformly over the area of preset `base` with a seeded RNG."""
     scn = get(base, **overrides)
-    if not isinstance(num_users, int) or num_users < 1:
-        raise ValueError(f"num_users: must be an integer >= 1, got {num_users!r}")
+    check_count("num_users", num_users)
     rng = random.Random(seed)
     lo, hi = scn.area_min, scn.area_max
     if scn.distance == "reference_code":  # the published code lives on an integer grid

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
+from ..errors import check_count
+
 DISTANCE_METRICS = ("euclidean", "reference_code")
 LOS_MODELS = ("always", "al_hourani")
 PAIRINGS = ("index", "near_far")
@@ -239,9 +241,7 @@ def _validate(s: Scenario) -> None:
     if s.circuit_power_w < 0:
         raise ValueError(f"circuit_power_w: must be >= 0 W, got {s.circuit_power_w}")
     for name in ("n_uav_antennas", "n_ue_antennas", "num_steps"):
-        v = getattr(s, name)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise ValueError(f"{name}: must be an integer >= 1, got {v!r}")
+        check_count(name, getattr(s, name))
     snr_db = (s.power_dbm + 10 * math.log10(s.mimo_gain) + 10 * math.log10(s.gain_const)
               - s.noise_dbm - s.noise_figure_db)
     if snr_db > MAX_SNR_DB:

@@ -6,6 +6,7 @@ import warnings
 
 import torch
 
+from ..errors import check_count
 from ..neat.batched_population import PopulationModule, PopulationParams
 from ..sim import UavNomaEnv
 from .episode_runner import EpisodeRunner
@@ -136,18 +137,15 @@ class PopulationEvaluator:
                  processes: int | None = None) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
-        if block is not None and (not isinstance(block, int) or isinstance(block, bool) or block < 1):
-            raise ValueError(f"block: must be an integer >= 1 or None, got {block!r}")
-        if not isinstance(chunk, int) or isinstance(chunk, bool) or chunk < 1:
-            raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
+        check_count("block", block, or_none=True)
+        check_count("chunk", chunk)
+        check_count("unroll", unroll)
         T = env.scenario.num_steps
         cpu = env.device.type == "cpu"
         self.episode_loop = cpu if episode_loop is None else bool(episode_loop)
         if self.episode_loop:
             chunk = T
         self.chunk = next(c for c in range(min(chunk, T), 0, -1) if T % c == 0)  # divides num_steps
-        if not isinstance(unroll, int) or unroll < 1:
-            raise ValueError(f"unroll: must be an integer >= 1, got {unroll!r}")
         self.unroll = next(c for c in range(min(unroll, self.chunk), 0, -1) if self.chunk % c == 0)
         self.env, self.config = env, config
         self.n, self.e = n_genomes, envs_per_genome
@@ -158,8 +156,7 @@ class PopulationEvaluator:
                           stacklevel=2)
         if processes is None:
             processes = default_processes(env, self.compile, n_genomes)
-        if not isinstance(processes, int) or isinstance(processes, bool) or processes < 1:
-            raise ValueError(f"processes: must be an integer >= 1 or None, got {processes!r}")
+        check_count("processes", processes, or_none=True)
         if processes > 1 and not (self.compile and cpu and can_fork()):
             raise ValueError("processes: more than 1 needs compile=True, a CPU env with los_model 'always' "
                              "and a platform that can fork (Linux, outside a daemonic process)")

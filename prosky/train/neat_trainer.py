@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ..atomic import write_atomic
-from ..errors import ArgumentError, MissingFileError
+from ..errors import ArgumentError, MissingFileError, check_count
 from ..neat import CompleteExtinctionException, Config, ConfigError, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
@@ -77,8 +77,7 @@ class NeatTrainer:
         if len(set(seeds)) < len(seeds):
             raise ValueError(f"seeds: must differ (a repeated seed evolves the same population twice), got "
                              f"{seeds!r}")
-        if not isinstance(envs_per_genome, int) or isinstance(envs_per_genome, bool) or envs_per_genome < 1:
-            raise ValueError(f"envs_per_genome: must be an integer >= 1, got {envs_per_genome!r}")
+        check_count("envs_per_genome", envs_per_genome)
         if layouts is not None and not isinstance(layouts, torch.Tensor):
             raise ValueError(f"layouts: must be a tensor [envs_per_genome, users, 2], got "
                              f"{type(layouts).__name__}")
@@ -255,13 +254,17 @@ class NeatTrainer:
         self.env_steps, self.history = state["env_steps"], state["history"]
 
 
+#: Bytes of a generator's state by device type: a CPU Mersenne Twister's, a CUDA Philox generator's.
+RNG_STATE_BYTES = {"cpu": len(torch.Generator().get_state()), "cuda": 16}
+
+
 def checkpoint_device(state: dict) -> str:
     """The device type ('cpu', 'cuda') a checkpoint's run evaluated on; for checkpoints written before it
     was recorded, told by the env generator's state (a CPU generator's is thousands of bytes, a CUDA
     generator's 16)."""
     if state.get("device") is not None:
         return str(state["device"])
-    return "cpu" if len(state["env_rng"]) == len(torch.Generator().get_state()) else "cuda"
+    return "cpu" if len(state["env_rng"]) == RNG_STATE_BYTES["cpu"] else "cuda"
 
 
 CHECKPOINT_KEYS = ("scenario", "seeds", "envs_per_genome", "env_steps", "history", "env_rng", "populations")
@@ -302,7 +305,7 @@ def _flawed_fields(state: dict) -> list[str]:
         "env_steps": count(state["env_steps"]),
         "history": isinstance(state["history"], list),
         "env_rng": isinstance(rng, torch.Tensor) and rng.dtype == torch.uint8 and rng.dim() == 1
-        and len(rng) in (16, len(torch.Generator().get_state())),  # a CUDA or a CPU generator's state
+        and len(rng) in RNG_STATE_BYTES.values(),
         "compile": state.get("compile") in (None, True, False),
         "device": state.get("device") in (None, "cpu", "cuda"),
     }
