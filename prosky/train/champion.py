@@ -36,13 +36,56 @@ def champion_meta(scenario: Scenario, **extra) -> dict:
 
 
 def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
-    """Script `module` (obs [B, obs_dim] -> scores [B, n_actions]) and save it with `prosky.json`."""
+    """Script `module` (obs [B, obs_dim] -> scores [B, n_actions]) and save it with `prosky.json`.
+
+    A ValueError naming `meta` or `module`, with nothing written, unless `load_champion` and
+    `prosky evaluate model` could read the file back: meta as `champion_meta` makes it, and the module
+    mapping a zero observation [1, obs_dim] to finite float scores [1, n_actions] (a genome compiled
+    with another config than the meta's scenario sizes would pick from the wrong actions)."""
+    try:
+        blob = json.dumps(meta, indent=1)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"meta: not JSON-serialisable ({e})") from e
+    flaw = meta_flaw(meta)
+    if flaw:
+        raise ValueError(f"meta: {flaw}")
     with warnings.catch_warnings():  # TorchScript is deprecated upstream but is the portable format asked for
         warnings.simplefilter("ignore", DeprecationWarning)
         scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
-    blob = json.dumps(meta, indent=1)
-    return write_atomic(path, lambda p: torch.jit.save(scripted, str(p), _extra_files={META_FILE: blob}),
-                        keep_name=True)  # the archive's root folder takes the file's name
+    with torch.no_grad():
+        flaw, cause = scores_flaw(scripted, torch.zeros(1, meta["observation"]["dim"]),
+                                  meta["actions"]["n_actions"])
+    if flaw:
+        raise ValueError(f"module: {flaw}") from cause
+
+    def write(p: Path) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            torch.jit.save(scripted, str(p), _extra_files={META_FILE: blob})
+
+    return write_atomic(path, write, keep_name=True)  # the archive's root folder takes the file's name
+
+
+def scores_flaw(module, obs: torch.Tensor, n_actions: int) -> tuple[str | None, Exception | None]:
+    """(None, None) if `module` maps `obs` [1, obs_dim] to finite float scores [1, n_actions], else
+    (what is wrong, the exception it raised if any): a damaged or foreign module would crash an episode,
+    or pick from the wrong number of actions without a word."""
+    try:
+        scores = module(obs)
+    except Exception as e:  # whatever the foreign module raises
+        cause = str(e).strip().splitlines()[-1] if str(e).strip() else ""  # TorchScript's ends with it
+        if not cause.startswith(e.__class__.__name__):
+            cause = f"{e.__class__.__name__}: {cause}"
+        return f"fails on an observation of shape {list(obs.shape)} ({cause})", e
+    want = [1, n_actions]
+    if not isinstance(scores, torch.Tensor) or not scores.is_floating_point() or list(scores.shape) != want:
+        got = (f"a {scores.dtype} tensor of shape {list(scores.shape)}" if isinstance(scores, torch.Tensor)
+               else f"a {type(scores).__name__}")
+        return (f"returns {got} for an observation of shape {list(obs.shape)}; a champion returns float "
+                f"scores of shape {want}"), None
+    if not bool(torch.isfinite(scores).all()):
+        return f"returns non-finite scores for an observation of shape {list(obs.shape)}", None
+    return None, None
 
 
 def load_champion(path: str | Path, map_location: str = "cpu") -> tuple[torch.jit.ScriptModule, dict]:
@@ -71,21 +114,28 @@ def _check_meta(text: str, path: Path) -> dict:
         meta = json.loads(text)
     except json.JSONDecodeError as e:
         raise ArgumentError(f"{where} is not valid JSON ({e})") from e
+    flaw = meta_flaw(meta)
+    if flaw:
+        raise ArgumentError(f"{where} {flaw}")
+    return meta
+
+
+def meta_flaw(meta) -> str | None:
+    """None if `meta` is a champion's metadata as `champion_meta` makes it, else what is wrong with it."""
     if not isinstance(meta, dict) or not str(meta.get("format", "")).startswith("prosky-champion/"):
-        raise ArgumentError(f"{where} has no 'format': 'prosky-champion/...' entry; not a prosky champion")
+        return "has no 'format': 'prosky-champion/...' entry; not a prosky champion"
     for key, sub in (("scenario", None), ("observation", "dim"), ("actions", "n_actions")):
         if not isinstance(meta.get(key), dict) or (sub and sub not in meta[key]):
-            raise ArgumentError(f"{where} lacks {key!r}" + (f" with {sub!r}" if sub else ""))
+            return f"lacks {key!r}" + (f" with {sub!r}" if sub else "")
     try:
         scenario = Scenario.from_dict(meta["scenario"])
     except (TypeError, ValueError) as e:
-        raise ArgumentError(f"{where} holds an unreadable scenario ({e})") from e
+        return f"holds an unreadable scenario ({e})"
     own = {"observation": ("dim", obs_dim(scenario)), "actions": ("n_actions", scenario.num_actions)}
     for key, (sub, value) in own.items():
         if meta[key][sub] != value or isinstance(meta[key][sub], bool):
-            raise ArgumentError(f"{where} contradicts itself: its scenario has {sub} {value}, its {key!r} "
-                                f"says {meta[key][sub]!r}")
-    return meta
+            return f"contradicts itself: its scenario has {sub} {value}, its {key!r} says {meta[key][sub]!r}"
+    return None
 
 
 def topology_layout(genome, config):

@@ -13,7 +13,7 @@ from ..baselines.oracle import fraction_of_bound
 from ..errors import ArgumentError
 from ..sim import Scenario, UavNomaEnv, rollout
 from ..sim.observation import obs_dim
-from .champion import load_champion
+from .champion import load_champion, scores_flaw
 
 
 class ScenarioMismatch(ValueError):
@@ -31,27 +31,13 @@ def champion_policy(module: torch.nn.Module):
 
 def _check_scores(module: torch.nn.Module, env: UavNomaEnv, path: str | Path) -> None:
     """An ArgumentError naming the champion unless its module maps the first observation [1, obs_dim] to
-    finite float scores [1, n_actions] (a damaged or foreign module would crash the episode, or pick
-    from the wrong number of actions without a word)."""
+    finite float scores [1, n_actions] (`scores_flaw`)."""
     rng = env.generator.get_state()  # the probe's reset draws no numbers the episode then misses
     obs, _ = env.reset()
     env.generator.set_state(rng)
-    try:
-        scores = module(obs)
-    except Exception as e:  # whatever the foreign module raises
-        cause = str(e).strip().splitlines()[-1] if str(e).strip() else ""  # TorchScript's ends with it
-        if not cause.startswith(e.__class__.__name__):
-            cause = f"{e.__class__.__name__}: {cause}"
-        raise ArgumentError(f"champion: {path}'s module fails on an observation of shape "
-                            f"{list(obs.shape)} ({cause})") from e
-    want = [1, env.num_actions]
-    if not isinstance(scores, torch.Tensor) or not scores.is_floating_point() or list(scores.shape) != want:
-        got = (f"a {scores.dtype} tensor of shape {list(scores.shape)}" if isinstance(scores, torch.Tensor)
-               else f"a {type(scores).__name__}")
-        raise ArgumentError(f"champion: {path}'s module returns {got} for an observation of shape "
-                            f"{list(obs.shape)}; a champion returns float scores of shape {want}")
-    if not bool(torch.isfinite(scores).all()):
-        raise ArgumentError(f"champion: {path}'s module returns non-finite scores for the first observation")
+    flaw, cause = scores_flaw(module, obs, env.num_actions)
+    if flaw:
+        raise ArgumentError(f"champion: {path}'s module {flaw}") from cause
 
 
 def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario] | None = None,

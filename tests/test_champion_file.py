@@ -1,0 +1,59 @@
+"""save_module refuses what load_champion would refuse: a champion file is never written unreadable."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from prosky.sim import presets
+from prosky.train.champion import champion_meta, load_champion, save_module
+
+
+def _meta():
+    return champion_meta(presets.reference_code())
+
+
+def test_a_good_champion_round_trips(tmp_path):
+    path = save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", _meta())
+    module, meta = load_champion(path)
+    assert meta == _meta() and module(torch.zeros(3, 11)).shape == (3, 32)
+
+
+def _damaged(meta: dict, how: str) -> dict:
+    if how == "format":
+        del meta["format"]
+    elif how == "dim":
+        meta["observation"]["dim"] = 17
+    elif how == "actions":
+        del meta["actions"]["n_actions"]
+    elif how == "scenario":
+        meta["scenario"]["num_steps"] = -1
+    elif how == "json":
+        meta["extra"] = {1, 2}  # a set: not JSON
+    return meta
+
+
+@pytest.mark.parametrize("how, flaw", [
+    ("format", "no 'format'"),
+    ("dim", "contradicts itself: its scenario has dim 11"),
+    ("actions", "lacks 'actions' with 'n_actions'"),
+    ("scenario", "unreadable scenario"),
+    ("json", "not JSON-serialisable"),
+])
+def test_a_flawed_meta_is_refused_before_anything_is_written(tmp_path, how, flaw):
+    with pytest.raises(ValueError, match="^meta: ") as e:
+        save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", _damaged(_meta(), how))
+    assert flaw in str(e.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("module, flaw", [
+    (torch.nn.Linear(11, 4), "returns a torch.float32 tensor of shape [1, 4] for an observation of shape "
+                             "[1, 11]; a champion returns float scores of shape [1, 32]"),  # another config
+    (torch.nn.Linear(12, 32), "fails on an observation of shape [1, 11]"),
+])
+def test_a_module_that_does_not_fit_the_meta_is_refused(tmp_path, module, flaw):
+    with pytest.raises(ValueError, match="^module: ") as e:
+        save_module(module, tmp_path / "champion.pt", _meta())
+    assert flaw in str(e.value)
+    assert list(tmp_path.iterdir()) == []
