@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 import torch
@@ -142,6 +143,23 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
 def test_bad_scenario_or_env_raises_naming_field(make, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make()
+
+
+def test_random_layout_draws_its_users_over_the_overridden_area() -> None:
+    # the base preset's own users lie outside the smaller area: they must not be what gets checked
+    for base in ("paper", "reference_code"):
+        scn = presets.random_layout(seed=3, num_users=5, base=base, area_min=0.0, area_max=10.0,
+                                    start=(5.0, 5.0, 50.0))
+        assert scn.num_users == 5 and all(0.0 <= c <= 10.0 for u in scn.users for c in u), scn.users
+    rng = random.Random(3)  # the draws of the base's own area, as before overrides could move it
+    assert presets.random_layout(seed=3).users == tuple((rng.uniform(-50.0, 50.0), rng.uniform(-50.0, 50.0))
+                                                        for _ in range(4))
+    for kw, field in ((dict(area_max="ten"), "area_max: must be a finite number"),
+                      (dict(area_min=5.0, area_max=5.0), "area_max: must be > area_min"),
+                      (dict(area_min=20.0, area_max=30.0), "start: "),  # the paper's (0, 0): for the caller
+                      (dict(users=((0.0, 0.0),)), "users: random_layout draws them")):
+        with pytest.raises(ValueError, match=field):
+            presets.random_layout(**kw)
 
 
 def test_sixteen_users_are_the_most() -> None:

@@ -47,11 +47,18 @@ def paper(**overrides) -> Scenario:
 
 
 def random_layout(seed: int = 0, num_users: int = 4, base: str = "paper", **overrides) -> Scenario:
-    """`num_users` users drawn uniformly over the area of preset `base` with a seeded RNG."""
-    scn = get(base, **overrides)
+    """`num_users` users drawn uniformly over the area of preset `base` with a seeded RNG; `overrides`
+    change other fields of the base (the area included: the users are drawn over the changed one)."""
     check_count("num_users", num_users)
+    if "users" in overrides:
+        raise ValueError("users: random_layout draws them; give num_users and seed instead")
+    scn = get(base)
+    lo, hi = (overrides.get(k, getattr(scn, k)) for k in ("area_min", "area_max"))
+    # every override checked first, with stand-in users at the centre of the (changed) area
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi))
+    mid = (lo + hi) / 2 if numbers else lo  # a non-number is named by the replace below
+    scn = scn.replace(**overrides, users=((mid, mid),) * len(scn.users))
     rng = random.Random(seed)
-    lo, hi = scn.area_min, scn.area_max
     if scn.distance == "reference_code":  # the published code lives on an integer grid
         users = tuple((float(rng.randint(int(lo), int(hi))), float(rng.randint(int(lo), int(hi))))
                       for _ in range(num_users))
