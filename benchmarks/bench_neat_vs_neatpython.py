@@ -15,8 +15,10 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   (reproduction + speciation), and extrapolated linearly to 1000 generations. The published config's
   deletions shrink the genomes over a run (352 connections at first; by generation 1000 in ours about a
   dozen under neat-python 2.0's crossover rule, some 260 under 0.92's, the trainer's default), so that
-  overstates neat-python's whole run; the loop is also timed once on copies of its population pruned
-  to --late-conns connections (default: our last generation's mean), which brackets it from below.
+  overstates the loop's cost over a run of genomes our size; the loop is also timed on two copies of
+  its population pruned to --late-conns connections (default, with --full: our whole run's last
+  generation's mean; without --full and --late-conns, no such row), which brackets it from below.
+  (neat-python 2.0's own run breeds with 2.0's rule: neither row is that run.)
 - ours: `NeatTrainer(presets.reference_code(), neat_config_for(scn), [0], compile=True, engine=E)` for
   each NEAT engine E of --engines (tables: the gene-table engine, the default; objects: the reference
   object engine) and each evaluation process count of --processes (0: the library's default, 2 on a
@@ -24,18 +26,21 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   generation (which includes torch.compile) is timed on its own, then --generations generations split
   into `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). Also compile=False.
   --full also runs the whole 1000-generation experiment end to end (construction and compile included,
-  after torch._dynamo.reset(); inductor's on-disk cache still applies: point TORCHINDUCTOR_CACHE_DIR at
-  an empty folder for a cold compile).
+  after torch._dynamo.reset(); not the interpreter's start or torch's import), first, before anything
+  else compiles: inductor's on-disk cache applies, so point TORCHINDUCTOR_CACHE_DIR at an empty folder
+  for a cold compile; the row says which it was (the files in the cache folder at its start).
 
 Everything runs in one process with the neat-python and our generations interleaved, so a change of
 machine load hits both. Before timing, the scalar env is checked against prosky's float64 env (an
-assert). Prints a markdown table and the bar verdicts; writes JSON to --out.
+assert on rewards, observations and per-user SEs). Prints a markdown table and the bar verdicts;
+writes JSON to --out.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import inspect
 import json
 import os
 import platform
@@ -185,18 +190,74 @@ def _chunks(n: int, k: int) -> list[int]:
     return [n // k + (i < n % k) for i in range(k)]
 
 
+def _cache_files() -> tuple[str, int]:
+    """(inductor's cache folder, how many files it holds): 0 files means the next compile is cold."""
+    try:
+        from torch._inductor.runtime.cache_dir_utils import cache_dir
+    except ImportError:  # another torch layout: unknown
+        return "", -1
+    d = Path(cache_dir())
+    return str(d), sum(1 for p in d.rglob("*") if p.is_file()) if d.is_dir() else 0
+
+
+def full_run(engine: str, processes: int, seed: int) -> dict:
+    """Our whole 1000-generation experiment, construction and compile included, timed end to end."""
+    torch._dynamo.reset()  # compile again in this process (inductor's on-disk cache still applies)
+    folder, files = _cache_files()
+    graphs0 = graphs_compiled()
+    t0 = time.perf_counter()
+    scn = presets.reference_code()
+    tr = NeatTrainer(scn, neat_config_for(scn), [seed], compile=True, engine=engine,
+                     processes=processes or None)
+    tr.run(GENERATIONS_FULL)
+    tr.evaluator.close()
+    f = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
+         "processes": tr.evaluator.processes,
+         "inductor_cache": folder, "inductor_cache_files_at_start": files,
+         "cache": "cold" if files == 0 else "warm" if files > 0 else "unknown",
+         "graphs_compiled": graphs_compiled() - graphs0,
+         "best_fitness_last": tr.history[-1]["charts/best_fitness"],
+         "mean_connections_last": tr.history[-1]["neat/mean_connections"],
+         "capacities_last": tr.evaluator.net.capacities}
+    steps = tr.env.num_envs * scn.num_steps  # per generation; SPS = steps / the generation's seconds
+    gen_s = [steps / h["charts/SPS"] for h in tr.history]
+    f["slow_generations"] = [(g, round(x, 2)) for g, x in enumerate(gen_s) if x > 1.0]  # compiles
+    return f
+
+
 def run(args) -> dict:
     torch.set_num_threads(args.threads)
     load_start = os.getloadavg()
     t_start = time.perf_counter()
     checked = _published_env().verify_against_prosky()
-    print(f"scalar env check: {checked} env steps match prosky's float64 env (rewards and obs)")
+    print(f"scalar env check: {checked} env steps match prosky's float64 env (rewards, obs and SEs)")
 
-    try:
-        import neat
-    except ImportError:  # optional benchmark dependency
-        neat = None
-        print("neat-python not installed (pip install -e .[bench]): baseline skipped")
+    # the whole runs first, before anything else here compiles: with TORCHINDUCTOR_CACHE_DIR an empty
+    # folder the first of them compiles cold (the per-generation runs below would fill the cache)
+    full = {}
+    for engine, processes in [(e, p) for e in args.engines for p in args.processes] if args.full else []:
+        f = full_run(engine, processes, args.seed)
+        key = f"{engine}, compile, {f['processes']} proc"
+        if key in full:
+            print(f"full run, --processes {processes}: the same as {key!r} here; not kept")
+            continue
+        full[key] = f
+        print(f"full run, {key}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s "
+              f"({f['cache']} inductor cache: {f['inductor_cache_files_at_start']} files in "
+              f"{f['inductor_cache']}), "
+              f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
+              f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
+
+    neat = None
+    if args.np_generations:
+        try:
+            import neat
+        except ImportError:  # optional benchmark dependency
+            print("neat-python not installed (pip install -e .[bench]): baseline skipped")
+    if neat is not None and "seed" not in inspect.signature(neat.Population).parameters:
+        raise SystemExit(f"neat-python {getattr(neat, '__version__', '?')} at {neat.__file__}: this "
+                         "benchmark needs 2.0's Population(config, seed=...); `pip install -e .[bench]` "
+                         "installs it")
     kinds = ["math"] + ([] if args.no_numpy_env else ["numpy"])
     np_runs = {k: NeatPythonRun(neat, k, seed=args.seed) for k in kinds} if neat else {}
 
@@ -204,11 +265,15 @@ def run(args) -> dict:
     for engine in args.engines:
         for compile, processes in [(True, p) for p in args.processes] + [(False, 1)]:
             r = OursRun(compile, seed=args.seed, engine=engine, processes=processes)
+            name = f"{engine}, compile, {r.processes} proc" if compile else f"{engine}, eager"
+            if name in ours:
+                print(f"ours, --processes {processes}: the same as {name!r} here; not timed twice")
+                r.trainer.evaluator.close()
+                continue
             t0 = time.perf_counter()
             r.trainer.step()  # first generation: includes torch.compile with compile=True
             r.first_s = time.perf_counter() - t0
             r.eval_s.clear()
-            name = f"{engine}, compile, {r.processes} proc" if compile else f"{engine}, eager"
             ours[name] = r
             print(f"ours {name}: construction {r.init_s:.2f} s, first generation {r.first_s:.2f} s")
 
@@ -224,37 +289,17 @@ def run(args) -> dict:
         mine = ", ".join(f"{k} {1e3 * r.total_s[-1]:.0f} ms" for k, r in ours.items())
         print(f"round {i + 1}/{rounds}: {done}; ours {mine} (last generation)")
 
-    full = {}
-    for engine, processes in [(e, p) for e in args.engines for p in args.processes] if args.full else []:
-        torch._dynamo.reset()  # compile again in this process (inductor's on-disk cache still applies)
-        graphs0 = graphs_compiled()
-        t0 = time.perf_counter()
-        scn = presets.reference_code()
-        tr = NeatTrainer(scn, neat_config_for(scn), [args.seed], compile=True, engine=engine,
-                         processes=processes or None)
-        tr.run(GENERATIONS_FULL)
-        tr.evaluator.close()
-        key = f"{engine}, compile, {tr.evaluator.processes} proc"
-        f = full[key] = {"generations": GENERATIONS_FULL, "wall_s": time.perf_counter() - t0,
-                            "graphs_compiled": graphs_compiled() - graphs0,
-                            "best_fitness_last": tr.history[-1]["charts/best_fitness"],
-                            "mean_connections_last": tr.history[-1]["neat/mean_connections"],
-                            "capacities_last": tr.evaluator.net.capacities}
-        steps = tr.env.num_envs * scn.num_steps  # per generation; SPS = steps / the generation's seconds
-        gen_s = [steps / h["charts/SPS"] for h in tr.history]
-        f["slow_generations"] = [(g, round(x, 2)) for g, x in enumerate(gen_s) if x > 1.0]  # compiles
-        print(f"full run, {key}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s, "
-              f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
-              f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
-
-    # neat-python's loop on genomes as small as they get late in a run (the deletions shrink them)
+    # neat-python's loop on genomes as small as ours are at the end of a whole run (the published
+    # config's deletions shrink them): the mean of two pruned copies of its population
     last = [f["mean_connections_last"] for f in full.values()]
-    late_conns = args.late_conns or (round(last[0]) if last else 12)
+    late_conns = args.late_conns or (round(last[0]) if last else 0)
     late = {}
-    for k, r in np_runs.items():
-        late[k] = min(r.eval_pruned(late_conns, seed=i) for i in range(2))
+    for k, r in np_runs.items() if late_conns else ():
+        late[k] = statistics.fmean(r.eval_pruned(late_conns, seed=i) for i in range(2))
         print(f"neat-python, {k} env, genomes pruned to {late_conns} connections: "
               f"eval {1e3 * late[k]:.0f} ms")
+    if np_runs and not late_conns:
+        print("no late-size neat-python row: give --full (our run's last size) or --late-conns N")
 
     load_end = os.getloadavg()
     G = GENERATIONS_FULL
@@ -272,9 +317,10 @@ def run(args) -> dict:
         s = _summary(r.total_s, r.eval_s)
         s |= {"env": k, "mean_connections": statistics.fmean(r.connections),
               "projected_1000_s": G * s["total_ms_mean"] / 1e3,
-              "projected_1000_eval_s": G * s["eval_ms_mean"] / 1e3,
-              "late_conns": late_conns, "late_eval_ms": 1e3 * late[k],
-              "late_projected_1000_eval_s": G * late[k]}
+              "projected_1000_eval_s": G * s["eval_ms_mean"] / 1e3}
+        if k in late:
+            s |= {"late_conns": late_conns, "late_eval_ms": 1e3 * late[k],
+                  "late_projected_1000_eval_s": G * late[k]}
         res["neat_python"][k] = s
     for name, r in ours.items():
         s = _summary(r.total_s, r.eval_s)
@@ -303,9 +349,10 @@ def _verdict(res: dict, target_s: float) -> dict:
                   "total_ratio": base["total_ms_mean"] / o["total_ms_mean"],
                   "run_ratio_vs_np_eval": base["projected_1000_eval_s"] / ours_run_s,
                   "run_ratio_vs_np_total": base["projected_1000_s"] / ours_run_s,
-                  "bar_1_100_met": ours_run_s <= base["projected_1000_eval_s"] / 100.0,
-                  "run_ratio_vs_np_late_eval": base["late_projected_1000_eval_s"] / ours_run_s,
-                  "bar_1_100_met_vs_late": ours_run_s <= base["late_projected_1000_eval_s"] / 100.0}
+                  "bar_1_100_met": ours_run_s <= base["projected_1000_eval_s"] / 100.0}
+            if "late_projected_1000_eval_s" in base:
+                v |= {"run_ratio_vs_np_late_eval": base["late_projected_1000_eval_s"] / ours_run_s,
+                      "bar_1_100_met_vs_late": ours_run_s <= base["late_projected_1000_eval_s"] / 100.0}
         out[name] = v
     return out
 
@@ -323,10 +370,11 @@ def markdown(res: dict) -> str:
                      f"{s['neat_ms_mean']:.0f} | {s['total_ms_mean']:.0f} ({s['total_ms_median']:.0f}, "
                      f"{s['total_ms_max']:.0f}) | - | {s['projected_1000_s']:.0f} (extrapolated) | "
                      f"{s['mean_connections']:.0f} |")
-        lines.append(f"| neat-python, {k} env, genomes pruned (late-run size) | 1 | "
-                     f"{s['late_eval_ms']:.0f} | "
-                     f"- | - | - | {s['late_projected_1000_eval_s']:.0f} (eval only, extrapolated) | "
-                     f"{s['late_conns']} |")
+        if "late_eval_ms" in s:
+            lines.append(f"| neat-python, {k} env, genomes pruned (late-run size) | 1 (mean of 2) | "
+                         f"{s['late_eval_ms']:.0f} | "
+                         f"- | - | - | {s['late_projected_1000_eval_s']:.0f} (eval only, extrapolated) | "
+                         f"{s['late_conns']} |")
     for k, s in res["ours"].items():
         lines.append(f"| ours, {k} | {s['generations']} | {s['eval_ms_mean']:.1f} | "
                      f"{s['neat_ms_mean']:.1f} | "
@@ -334,7 +382,8 @@ def markdown(res: dict) -> str:
                      f"{s['first_generation_s']:.2f} | {s['projected_1000_s']:.1f} (projected) | "
                      f"{s['mean_connections']:.0f} |")
     for name, f in res["full"].items():
-        lines.append(f"| ours, {name}, whole run | {f['generations']} | - | - | "
+        lines.append(f"| ours, {name}, whole run ({f['cache']} inductor cache) | {f['generations']} "
+                     "| - | - | "
                      f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
                      f"{f['mean_connections_last']:.0f} (last) |")
     lines.append("")
@@ -356,18 +405,25 @@ def markdown(res: dict) -> str:
                 f"{x['total_ratio']:.1f}x per generation; 1000-generation run "
                 f"{x['ours_1000_s']:.1f} s ({how}) "
                 f"= neat-python eval loop / {x['run_ratio_vs_np_eval']:.1f} (total / "
-                f"{x['run_ratio_vs_np_total']:.1f}; late-size eval loop / "
-                f"{x['run_ratio_vs_np_late_eval']:.1f})"
-                f": 1/100 bar {'MET' if x['bar_1_100_met'] else 'NOT met'} "
-                f"(against the late-size loop: {'MET' if x['bar_1_100_met_vs_late'] else 'NOT met'}); "
-                f"~{v['target_s']:.0f} s target {'MET' if x['target_met'] else 'NOT met'}")
+                f"{x['run_ratio_vs_np_total']:.1f}"
+                + (f"; late-size eval loop / {x['run_ratio_vs_np_late_eval']:.1f}"
+                   if "run_ratio_vs_np_late_eval" in x else "")
+                + f"): 1/100 bar {'MET' if x['bar_1_100_met'] else 'NOT met'}"
+                + (f" (against the late-size loop: {'MET' if x['bar_1_100_met_vs_late'] else 'NOT met'})"
+                   if "bar_1_100_met_vs_late" in x else "")
+                + f"; ~{v['target_s']:.0f} s target {'MET' if x['target_met'] else 'NOT met'}")
         else:
             lines.append(f"- ours {name}: 1000-generation run {x['ours_1000_s']:.1f} s ({how}); "
                          f"~{v['target_s']:.0f} s target {'MET' if x['target_met'] else 'NOT met'}")
     lines.append(f"- {m['note']}; ratios are against the plain-float (math) env baseline. The published "
                  "config's deletions shrink genomes over a run (ours to the last generation's size in the "
-                 "table), so the early-generation extrapolation overstates neat-python's run and the pruned "
-                 "late-size row understates it. neat-python 2.0.0 reads the INI's missing "
+                 "table), so the early-generation extrapolation overstates a run's evaluation loop on "
+                 "genomes of our size and the pruned late-size row (neat-python's loop on genomes pruned to "
+                 "our last generation's size) understates it. neat-python 2.0's own run breeds with 2.0's "
+                 "crossover rule, whose genomes shrink to about a dozen connections: neither row is that "
+                 "run. The whole runs are timed first, so an empty TORCHINDUCTOR_CACHE_DIR makes the first "
+                 "cold; they leave out the interpreter's start and torch's import, as neat-python's rows "
+                 "do. neat-python 2.0.0 reads the INI's missing "
                  "single_structural_mutation as the truthy string 'false'.")
     return "\n".join(lines)
 
@@ -375,14 +431,15 @@ def markdown(res: dict) -> str:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--generations", type=int, default=50, help="our timed generations after the first")
-    ap.add_argument("--np-generations", type=int, default=3, help="neat-python timed generations")
+    ap.add_argument("--np-generations", type=int, default=3,
+                    help="neat-python timed generations (0: no neat-python baseline)")
     ap.add_argument("--full", action="store_true", help="also run our whole 1000-generation experiment")
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     ap.add_argument("--no-numpy-env", action="store_true", help="skip the numpy-flavoured baseline env")
     ap.add_argument("--target-s", type=float, default=15.0, help="the whole-run time target, seconds")
     ap.add_argument("--late-conns", type=int, default=0,
                     help="connections per genome of the pruned late-run neat-python row (0: with --full our "
-                         "run's last mean, else 12, about where our 1000-generation run ends)")
+                         "whole run's last mean, else no such row)")
     ap.add_argument("--engines", nargs="+", choices=list(ENGINES), default=["tables"],
                     help="our NEAT engines to time (side by side)")
     ap.add_argument("--processes", nargs="+", type=int, default=[0],
@@ -390,6 +447,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/bench_neat_vs_neatpython.json")
     args = ap.parse_args(argv)
+    for name, low in (("generations", 1), ("np_generations", 0), ("late_conns", 0), ("threads", 1)):
+        if getattr(args, name) < low:
+            ap.error(f"argument --{name.replace('_', '-')}: must be >= {low}, got {getattr(args, name)}")
     res = run(args)
     print()
     print(markdown(res))

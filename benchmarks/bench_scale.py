@@ -2,14 +2,17 @@
 
     python benchmarks/bench_scale.py [--settings 50,500,5000,10x50] [--modes compile,eager]
         [--engines tables,objects]
-        [--compile-max 500] [--generations 3] [--generations-large 2] [--large 5000] [--threads 1]
+        [--compile-max 500] [--generations 5] [--generations-large 2] [--large 5000]
+        [--warmup 1] [--warmup-large 2] [--threads 1]
         [--processes 0] [--malloc keep|default] [--block 0]
         [--out-dir runs/bench_scale/]
 
 The published experiment's work per generation (presets.reference_code(), 300 steps, one env per
 genome) at pop 50, 500 and 5,000 in one population, and 10 seeds x 50 (ten independent populations in
-one batched env, `NeatTrainer(..., seeds=range(10))`). Each setting: construction, one warm-up
-generation (torch.compile happens there), then --generations timed generations (--generations-large
+one batched env, `NeatTrainer(..., seeds=range(10))`). Each setting: construction, --warmup warm-up
+generations (torch.compile happens in the first; --warmup-large at --large genomes and more, where the
+heap still grows in the second: 36,449 page faults in it at 5,000, 852 in the third, then none, in
+benchmarks/MEASUREMENTS.md), then --generations timed generations (--generations-large
 for settings of at least --large genomes, where the Python NEAT tell is slow), split into
 `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). compile=True is timed only
 for settings of at most --compile-max genomes (pop 50, 500 and 10 x 50 by default). The cost should grow
@@ -61,8 +64,8 @@ def parse_setting(text: str) -> tuple[int, int]:
 
 
 def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str = "tables",
-              processes: int = 0) -> dict:
-    """Construction, warm-up generation and `generations` timed generations of one trainer."""
+              processes: int = 0, warmup: int = 1) -> dict:
+    """Construction, `warmup` warm-up generations and `generations` timed generations of one trainer."""
     scn = presets.reference_code()
     t0 = time.perf_counter()
     tr = NeatTrainer(scn, neat_config_for(scn, pop_size=pop), list(range(seeds)), compile=compile,
@@ -94,6 +97,9 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
         t0 = time.perf_counter()
         tr.step()
         warm_s, warm_eval_s = time.perf_counter() - t0, evals.pop()
+        for _ in range(warmup - 1):  # the heap's growth, not the steady cost of a generation
+            tr.step()
+        evals.clear()
         loads.clear()
         totals, rebuilds, conns = [], 0, []
         graphs = graphs_compiled()
@@ -113,7 +119,7 @@ def bench_one(seeds: int, pop: int, compile: bool, generations: int, engine: str
     neats = [t - e for t, e in zip(totals, evals, strict=True)]
     return {"setting": f"{seeds}x{pop}" if seeds > 1 else str(pop), "seeds": seeds, "pop_size": pop,
             "genomes": n, "compile": compile, "engine": engine, "processes": ev.processes,
-            "generations": generations,
+            "generations": generations, "warmup_generations": warmup,
             "construction_s": init_s,
             "warmup_s": warm_s, "warmup_eval_s": warm_eval_s,
             "total_ms": 1e3 * total, "total_ms_median": 1e3 * statistics.median(totals),
@@ -141,7 +147,7 @@ def markdown(res: dict) -> str:
              "load: of the evaluation, the mean time this process spent planning the genomes and "
              "writing them into the padded tensors (before any episode; with 2 processes the worker "
              "waits for it).", "",
-             "| setting | genomes | engine | mode | gens | warm-up s | eval ms/gen | of which load | "
+             "| setting | genomes | engine | mode | gens | first gen s | eval ms/gen | of which load | "
              "NEAT ms/gen | "
              "total ms/gen | us/genome | eval us/genome | env-steps/s | recompiles (spec rebuilds) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -215,7 +221,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--compile-max", type=int, default=500, help="compile only up to this many genomes")
     ap.add_argument("--generations", type=int, default=5, help="timed generations after the warm-up")
     ap.add_argument("--generations-large", type=int, default=2)
-    ap.add_argument("--large", type=int, default=5000, help="genomes from which --generations-large holds")
+    ap.add_argument("--large", type=int, default=5000,
+                    help="genomes from which --generations-large and --warmup-large hold")
+    ap.add_argument("--warmup", type=int, default=1, help="untimed generations first (compile included)")
+    ap.add_argument("--warmup-large", type=int, default=2)
     ap.add_argument("--engines", default="tables", help="NEAT engines, comma-separated: tables, objects")
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     ap.add_argument("--processes", type=int, default=0, help="compiled evaluation's processes (0: default)")
@@ -227,6 +236,9 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     if args.block < 0:
         ap.error(f"argument --block: must be >= 0, got {args.block}")
+    for name in ("generations", "generations_large", "warmup", "warmup_large"):
+        if getattr(args, name) < 1:
+            ap.error(f"argument --{name.replace('_', '-')}: must be >= 1, got {getattr(args, name)}")
     if args.block:
         evaluator_module.BLOCK = args.block
     kept = keep_freed_memory() if args.malloc == "keep" else []
@@ -244,12 +256,13 @@ def main(argv: list[str] | None = None) -> None:
         seeds, pop = parse_setting(text)
         n = seeds * pop
         gens = args.generations_large if n >= args.large else args.generations
+        warmup = args.warmup_large if n >= args.large else args.warmup
         for engine, mode in ((e, m) for e in engines for m in modes):
             if mode == "compile" and n > args.compile_max:
                 continue
-            r = bench_one(seeds, pop, mode == "compile", gens, engine, args.processes)
+            r = bench_one(seeds, pop, mode == "compile", gens, engine, args.processes, warmup)
             rows.append(r)
-            print(f"{r['setting']:>6} {engine:>7} {mode:>7}: warm-up {r['warmup_s']:.2f} s, "
+            print(f"{r['setting']:>6} {engine:>7} {mode:>7}: first generation {r['warmup_s']:.2f} s, "
                   f"eval {r['eval_ms']:.1f} ms, "
                   f"NEAT {r['neat_ms']:.1f} ms, total {r['total_ms']:.1f} ms per generation", flush=True)
     res = {"meta": {"torch": torch.__version__, "python": platform.python_version(),

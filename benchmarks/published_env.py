@@ -114,7 +114,8 @@ class PublishedEnvNumpy(PublishedEnv):
 
 
 def verify_against_prosky(n_sequences: int = 4, seed: int = 0, rmins=(0.0, 1.0, 2.5)) -> int:
-    """Assert both scalar envs give prosky's float64 per-step obs and rewards; returns steps compared.
+    """Assert both scalar envs give prosky's float64 per-step obs, rewards and per-user SEs; returns steps
+    compared.
 
     Action sequences: uniform random, sticky runs and two constant ones that drive x, y, h and both
     shares into their clamps.
@@ -145,15 +146,17 @@ def verify_against_prosky(n_sequences: int = 4, seed: int = 0, rmins=(0.0, 1.0, 
                                        rtol=1e-12, atol=1e-12)
         acts = torch.tensor(seqs, dtype=torch.long).T  # [T, B]
         for t in range(NUM_STEPS):
-            obs_t, r_t, _, trunc, _ = env.step(acts[t])
+            obs_t, r_t, _, trunc, info = env.step(acts[t])
             for j, e in enumerate(envs):
                 b = j % B
-                obs, r, done, _ = e.step(int(acts[t, b]))
+                obs, r, done, se = e.step(int(acts[t, b]))
                 if not math.isclose(r, float(r_t[b]), rel_tol=1e-9, abs_tol=1e-9):
                     raise AssertionError(f"{type(e).__name__} rmin={rmin} step {t} seq {b}: reward {r} "
                                          f"!= prosky {float(r_t[b])}")
                 np.testing.assert_allclose(np.asarray(obs, dtype=float), obs_t[b].numpy(), rtol=1e-12,
                                            atol=1e-12, err_msg=f"{type(e).__name__} step {t} seq {b}: obs")
+                np.testing.assert_allclose(np.asarray(se, dtype=float), info["se"][b].numpy(), rtol=1e-9,
+                                           atol=1e-9, err_msg=f"{type(e).__name__} step {t} seq {b}: SE")
                 assert done == bool(trunc[b])
                 checked += 1
     return checked
