@@ -325,6 +325,11 @@ def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, c
     assert first["stopped_early"].startswith("seed(s) [0, 1] reached the fitness threshold (max fitness >= "
                                              "-1000000000.0, [NEAT]) in generation 1 of 5")
     assert Path(first["champion"]).is_file() and Path(first["checkpoint"]).is_file()
+    # the headline numbers are the fittest champion's; the _mean ones are over the two seeds' champions
+    bound, rates = first["episode_upper_bound_gbps"], [s["sum_rate_gbps"] for s in first["per_seed"]]
+    best = max(first["per_seed"], key=lambda s: s["fitness"])
+    assert first["fraction_of_bound"] == pytest.approx(best["sum_rate_gbps"] / bound)
+    assert first["fraction_of_bound_mean"] == pytest.approx((rates[0] + rates[1]) / 2 / bound)
     code, out, err = run_main([*run, "--resume", first["checkpoint"], "--logdir", str(tmp_path / "b")],
                               capsys)
     again = last_json(out)

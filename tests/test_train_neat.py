@@ -621,3 +621,69 @@ def test_topology_picture_draws_every_edge_left_to_right(tmp_path):
     assert hidden, "no genome had a hidden column: the check above tested nothing but inputs -> outputs"
     path = draw_topology(genomes[0], cfg, tmp_path / "g.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_one_seed_going_extinct_still_records_the_others_last_generation(tmp_path):
+    """With K populations, the generation in which one goes extinct is told to every population (their
+    best genomes see it), enters the history and the env steps, and counts in `generation`; then the
+    extinction is raised, naming the seed(s)."""
+    from prosky.neat import CompleteExtinctionException
+
+    scn = presets.reference_code(num_steps=60)
+    cfg = neat_config_for(scn, pop_size=10).with_overrides({"DefaultStagnation": {"max_stagnation": 2}})
+    trainer = NeatTrainer(scn, cfg, list(range(6)))
+    last = {}
+    evaluate = trainer.evaluator.evaluate
+
+    def recording(genomes):
+        fitness, se = evaluate(genomes)
+        last["fitness"] = fitness.tolist()
+        return fitness, se
+
+    trainer.evaluator.evaluate = recording
+    with pytest.raises(CompleteExtinctionException, match=r"^seeds? \d") as e:
+        trainer.run(200)
+    evaluated = len(trainer.history)
+    assert trainer.generation == evaluated and trainer.env_steps == evaluated * 6 * 10 * 60
+    extinct = [int(s) for s in re.match(r"seeds? ([\d, ]+):", str(e.value)).group(1).split(",")]
+    assert extinct and all(0 <= s < 6 for s in extinct)
+    for k, pop in enumerate(trainer.populations):  # every best genome saw the last evaluated generation
+        assert pop.best_genome.fitness >= max(last["fitness"][k * 10 : (k + 1) * 10]), k
+    with pytest.raises(RuntimeError, match=r"went extinct in generation"):
+        trainer.step()
+    with pytest.raises(RuntimeError, match=r"went extinct; a checkpoint"):
+        trainer.save(tmp_path / "checkpoint.pkl")
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_resume_into_its_own_folder_replaces_the_steps_logged_after_the_checkpoint(tmp_path):
+    """A run that logged past its last checkpoint (it crashed, say), resumed into the same folder: the
+    generations after the checkpoint are written again, and TensorBoard reads each step once, the
+    resumed run's."""
+    import shutil
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from prosky.cli import main
+
+    def train(logdir, *more):
+        return main(["train", "neat", "--pop-size", "6", "--logdir", str(logdir), "--compile", "off",
+                     "--no-progress", "--json", *more])
+
+    logdir = tmp_path / "run"
+    checkpoint = logdir / "checkpoint.pkl"
+    assert train(logdir, "--generations", "2") == 0
+    at_two = tmp_path / "at_two.pkl"
+    shutil.copy(checkpoint, at_two)
+    assert train(logdir, "--generations", "3", "--resume", str(checkpoint)) == 0  # logs step 3, then
+    shutil.copy(at_two, checkpoint)  # ... "crashes" before its checkpoint: the folder's is generation 2's
+    assert train(logdir, "--generations", "4", "--resume", str(checkpoint)) == 0  # 3 again, and 4
+    acc = EventAccumulator(str(logdir))
+    acc.Reload()
+    for tag in TAGS:
+        assert [e.step for e in acc.Scalars(tag)] == [1, 2, 3, 4], tag
+    assert train(tmp_path / "straight", "--generations", "4") == 0
+    ref = EventAccumulator(str(tmp_path / "straight"))
+    ref.Reload()
+    assert [e.value for e in acc.Scalars("charts/best_fitness")] == \
+        [e.value for e in ref.Scalars("charts/best_fitness")]

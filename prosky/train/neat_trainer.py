@@ -58,7 +58,13 @@ class NeatTrainer:
     K * P genomes x E envs, `num_steps` env steps, fitness = the mean per-step reward averaged over the
     genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md. With
     `layouts` [E, U, 2] the e-th env of every genome serves layout e (training across layouts).
-    `processes` is the evaluator's (`PopulationEvaluator`: None for its default).
+    `processes` is the evaluator's (`PopulationEvaluator`: None for its default). The env's one random
+    stream is seeded with the first seed: where the scenario draws at random during an episode (a
+    random LoS model), each population's draws depend on K and on its place among the seeds, so K
+    populations batched are then not K separate runs (with LoS always, the presets', they are: tested).
+    When a population goes extinct (every species stagnant, `reset_on_extinction` False) the others
+    are still told that generation and it is recorded; then `step` raises `CompleteExtinctionException`
+    naming the seed(s), and the trainer neither steps nor saves again.
     """
 
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
@@ -105,6 +111,8 @@ class NeatTrainer:
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
         self.env_steps = 0
+        self.extinct: set[int] = set()
+        """Indices of the populations whose every species stagnated (`step` raised for them)."""
         self.history: list[dict] = []
         self.last_checkpoint: Path | None = None
         """The checkpoint this trainer last wrote (None before its first `save`)."""
@@ -112,8 +120,9 @@ class NeatTrainer:
     @property
     def generation(self) -> int:
         """Generations evaluated and bred (the same for every population); a population that reached
-        its fitness threshold counts the generation that reached it, which it does not breed from."""
-        return self.populations[0].generation + int(self.populations[0].done)
+        its fitness threshold, or went extinct, counts the generation that did it, which it does not
+        breed from."""
+        return max(p.generation + int(p.done or k in self.extinct) for k, p in enumerate(self.populations))
 
     @property
     def solved(self) -> list[int]:
@@ -121,10 +130,16 @@ class NeatTrainer:
         ``no_fitness_termination``): as neat-python's `Population.run` does, the run ends there."""
         return [s for s, p in zip(self.seeds, self.populations, strict=True) if p.done]
 
+    def _extinct_seeds(self) -> list[int]:
+        return sorted(self.seeds[k] for k in self.extinct)
+
     def step(self) -> dict:
         """Evaluate and reproduce one generation; returns its metrics."""
         if self.solved:
             raise RuntimeError(f"NeatTrainer.step: seed(s) {self.solved} reached the fitness threshold in "
+                               f"generation {self.generation - 1}; the run is over")
+        if self.extinct:
+            raise RuntimeError(f"NeatTrainer.step: seed(s) {self._extinct_seeds()} went extinct in "
                                f"generation {self.generation - 1}; the run is over")
         t0 = time.perf_counter()
         per_pop = [pop.ask() for pop in self.populations]
@@ -138,14 +153,16 @@ class NeatTrainer:
         P = self.pop_size
         rates = sum_rate_gbps(mean_se, self.scenario).tolist()
         best_rate = []
-        for k, pop in enumerate(self.populations):
+        extinct: list[tuple[int, CompleteExtinctionException]] = []
+        for k, pop in enumerate(self.populations):  # every one told, even after another went extinct
             f = fitness_l[k * P : (k + 1) * P]
             r = rates[k * P : (k + 1) * P]
             best_rate.append(r[max(range(P), key=f.__getitem__)])
             try:
                 pop.tell(f)
-            except CompleteExtinctionException as e:  # the trainer is half-stepped now: do not save it
-                raise CompleteExtinctionException(f"seed {self.seeds[k]}: {e}") from e
+            except CompleteExtinctionException as e:
+                extinct.append((self.seeds[k], e))
+                self.extinct.add(k)
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps
         self.env_steps += steps
@@ -153,6 +170,10 @@ class NeatTrainer:
         self.history.append(metrics)
         for r in self.reporters:
             r.on_metrics(self.generation, metrics)
+        if extinct:  # the generation is recorded; the trainer cannot go on (do not save it)
+            names = ", ".join(str(s) for s, _ in extinct)
+            raise CompleteExtinctionException(f"seed{'s' if len(extinct) > 1 else ''} {names}: "
+                                              f"{extinct[0][1]}") from extinct[0][1]
         return metrics
 
     def _metrics(self, fitness: list[float], best_rate: list[float], sizes: list, sps: float) -> dict:
@@ -208,7 +229,11 @@ class NeatTrainer:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Atomically write the populations (with RNG state), env seed, history, evaluation mode, device."""
+        """Atomically write the populations (with RNG state), env seed, history, evaluation mode, device.
+        Refused once a population went extinct: it is half-stepped, and its checkpoint would not resume."""
+        if self.extinct:
+            raise RuntimeError(f"NeatTrainer.save: seed(s) {self._extinct_seeds()} went extinct; a "
+                               "checkpoint of this trainer would not resume")
         state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
                  "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
                  "history": self.history, "env_rng": self.env.generator.get_state(),

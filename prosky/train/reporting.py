@@ -21,13 +21,17 @@ class TrainingReporter:
 
 
 class TensorBoardReporter(TrainingReporter):
-    """Writes scalars (tags grouped as charts/..., losses/..., neat/...) and the hyperparameters as text."""
+    """Writes scalars (tags grouped as charts/..., losses/..., neat/...) and the hyperparameters as text.
 
-    def __init__(self, logdir: str | Path) -> None:
+    `purge_step` (a resumed run: the first step it writes) hides from TensorBoard the events of earlier
+    files in the folder from that step on: the steps a run logged after its last checkpoint, which the
+    resumed run writes again."""
+
+    def __init__(self, logdir: str | Path, purge_step: int | None = None) -> None:
         from torch.utils.tensorboard import SummaryWriter
 
         self.logdir = Path(logdir)
-        self.writer = SummaryWriter(log_dir=str(self.logdir))
+        self.writer = SummaryWriter(log_dir=str(self.logdir), purge_step=purge_step)
 
     def on_start(self, hparams: dict, total: int) -> None:
         table = "|param|value|\n|-|-|\n" + "\n".join(f"|{k}|{_fmt(v)}|" for k, v in hparams.items())

@@ -116,7 +116,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         logdir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ArgumentError(f"--logdir: cannot create {logdir} ({e.strerror or e})") from e
-    reporters = [TensorBoardReporter(logdir), ProgressReporter("neat", disable=args.no_progress)]
+    purge = trainer.generation + 1 if state is not None else None  # the steps logged past the checkpoint
+    reporters = [TensorBoardReporter(logdir, purge), ProgressReporter("neat", disable=args.no_progress)]
     trainer.reporters = reporters
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "seeds": seeds,
                "generations": args.generations, "pop_size": config.neat.pop_size,
@@ -165,6 +166,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "sum_rate_gbps_std": statistics.pstdev(rates) if len(rates) > 1 else 0.0,
         "per_seed": per_seed, "episode_upper_bound_gbps": bound,
         "fraction_of_bound": best["sum_rate_gbps"] / bound if bound else None,
+        "fraction_of_bound_mean": statistics.fmean(rates) / bound if bound else None,
         "env_steps": trainer.env_steps, "compiled": trainer.evaluator.compile, "champion": str(champion),
         "logdir": str(logdir),
         "checkpoint": str(trainer.last_checkpoint) if trainer.last_checkpoint else None,
