@@ -13,7 +13,9 @@ one batched evaluation (the published config, pop 50 unless --pop-size, referenc
 dBm); each population's champion (best genome ever seen) then runs one greedy episode, compiled
 alone, in a fresh env: at the end and, with --marks, also after those earlier generations (a row
 each; the run goes on unchanged). Prints mean and standard deviation of the champions' sum rate, the
-published ProSky value and the episode upper bound, and writes everything as JSON after every row.
+published ProSky value and the episode upper bound (of the policies meeting R_min wherever they can:
+the JSON's steps_meeting_rmin says how far each champion's episode is one), and writes everything as
+JSON after every row.
 A population whose every species stagnates (the published max_stagnation is 1000, so only past
 generation 1000) ends its r: the row is scored where it stopped and marked "(stopped)".
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
@@ -144,7 +146,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         except CompleteExtinctionException as e:  # the published max_stagnation ends long plateaus
             stopped = str(e)
         train_s = time.perf_counter() - t0
-        rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
+        episodes = [champion_episode(g, config, scn, "cpu") for g in trainer.champions()]
+        rates = [e["sum_rate_gbps"] for e in episodes]
         mean = statistics.fmean(rates)
         yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
                "enabled_crossover_disable_prob": (None if engine == "neat-python"
@@ -154,6 +157,7 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                "pop_size": config.neat.pop_size,
                "seeds": seeds,
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
+               "steps_meeting_rmin": [e["steps_meeting_rmin"] for e in episodes],
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
                "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
                "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s,

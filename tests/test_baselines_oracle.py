@@ -121,7 +121,7 @@ def results() -> dict:
 @pytest.mark.parametrize("case", ["ref0", "ref25", "paper0"])
 def test_bound_ordering(results, case: str) -> None:
     scn, o, s = results[case]
-    assert o["feasible"] and o["constructive"]["feasible_steps"] >= o["steps_constrained"] - 2
+    assert o["feasible"] and o["constructive"]["steps_meeting_rmin"] >= o["steps_constrained"] - 2
     assert o["static_optimum_gbps"] >= s["sum_rate_gbps"]
     assert o["unconstrained_gbps"] >= o["static_optimum_gbps"]
     assert o["static_optimum_gbps"] >= o["episode_upper_bound_gbps"]

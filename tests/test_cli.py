@@ -192,6 +192,8 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
         assert key in out, key
     assert out["env_steps"] == 3 * 12 * 300
     assert 0 < out["fraction_of_bound"] <= 1
+    assert 0 <= out["steps_meeting_rmin"] <= 300 and out["steps_meeting_rmin"] == \
+        out["per_seed"][0]["steps_meeting_rmin"]
     champion = Path(out["champion"])
     assert champion.is_file() and (logdir / "champion.png").is_file()
     trace = tmp_path / "trace.json"

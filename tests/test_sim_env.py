@@ -69,15 +69,20 @@ def test_int32_actions_accepted() -> None:
 
 
 def test_rollout_metrics_match_manual_loop() -> None:
-    scn = presets.reference_code(num_steps=40, rmin=0.5)
+    scn = presets.reference_code(num_steps=40, rmin=0.8)
     env = UavNomaEnv(scn, 4, dtype=torch.float64)
-    policy = lambda obs, t: torch.full((4,), t % 32, dtype=torch.long)  # noqa: E731
+    policy = lambda obs, t: (torch.arange(4) * 5 + t * (torch.arange(4) + 1)) % 32  # noqa: E731
     res = rollout(env, policy, record=True)
     env.reset()
     tot_r, tot_se = torch.zeros(4, dtype=torch.float64), torch.zeros(4, 4, dtype=torch.float64)
+    met = torch.zeros(4, dtype=torch.long)
     for t in range(40):
         _, r, _, _, info = env.step(policy(None, t))
         tot_r, tot_se = tot_r + r, tot_se + info["se"]
+        met += (info["se"] >= 0.8).all(-1)
+    assert sorted(set(met.tolist())) == sorted(met.tolist()) and int(met.min()) < 40  # four different counts
+    assert res.steps_meeting_rmin.tolist() == met.tolist()
+    assert [res.summary(i)["steps_meeting_rmin"] for i in range(4)] == met.tolist()
     torch.testing.assert_close(res.mean_reward, tot_r / 40)
     torch.testing.assert_close(res.mean_se, tot_se / 40)
     torch.testing.assert_close(res.sum_rate_gbps, 2.0 * (tot_se / 40).sum(-1))

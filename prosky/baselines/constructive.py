@@ -116,11 +116,11 @@ class TowardTarget(GreedySharePolicy):
 def run_policy(scenario: Scenario, make_policy: Callable[[UavNomaEnv], Policy]) -> dict:
     """Run make_policy(env) for one episode of a float64 1-env UavNomaEnv; its measured summary.
 
-    Adds feasible_steps (steps where every user met rmin) and final_position to `EpisodeResult.summary`.
+    Adds final_position to `EpisodeResult.summary` (whose steps_meeting_rmin counts the steps where
+    every user met rmin).
     """
     env = UavNomaEnv(scenario, num_envs=1, dtype=torch.float64, seed=0)
-    res = rollout(env, make_policy(env), record=True)
+    res = rollout(env, make_policy(env))
     out = res.summary(0)
-    out["feasible_steps"] = int((res.se_trace[:, 0] >= scenario.rmin).all(-1).sum())
     out["final_position"] = [float(v) for v in env.pos[0]]
     return out

@@ -1,9 +1,13 @@
-"""The oracle: the exact static optimum and a true upper bound on any policy's episode sum rate.
+"""The oracle: the exact static optimum and upper bounds on a policy's episode sum rate.
 
 No published work offers either. `static_optimum` (prosky.baselines.static) is the best hover point and
-power split under every constraint; `episode_upper_bound` (prosky.baselines.episode) bounds what any
+power split under every constraint; `episode_upper_bound` (prosky.baselines.episode) bounds what a
 policy can reach in one episode from the start state under the movement and share-step limits, and
-measures a constructive policy through the env to show the gap. `evaluate` bundles both for the CLI.
+measures a constructive policy through the env to show the gap. Its `episode_upper_bound_gbps` (and
+`episode_bound_gbps`, `fraction_of_bound`) bounds the policies that meet rmin at every step where some
+reachable state can, the problem as posed; a policy that gives rmin up on some steps can beat it (the sum
+rate counts every user's SE), and `episode_upper_bound_unconstrained_gbps` bounds every policy.
+`evaluate` bundles both for the CLI.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ def episode_bound_gbps(scenario: Scenario) -> float | None:
 
 
 def fraction_of_bound(scenario: Scenario, sum_rate_gbps: float | None) -> float | None:
-    """sum_rate_gbps as a fraction of the scenario's episode upper bound (None where undefined)."""
+    """sum_rate_gbps as a fraction of the scenario's episode upper bound (None where undefined): at most 1
+    (up to float rounding) for a policy that meets rmin wherever it can, not for every policy."""
     bound = episode_bound_gbps(scenario)
     if sum_rate_gbps is None or not bound:
         return None

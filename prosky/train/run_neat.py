@@ -161,7 +161,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     out = {
         "sum_rate_gbps": best["sum_rate_gbps"], "se_bps_hz": best["se_bps_hz"],
         "ee_gbit_per_joule": best["ee_gbit_per_joule"], "rates": best["rates"],
-        "fitness": best["fitness"], "generations": trainer.generation, "seeds": seeds,
+        "fitness": best["fitness"], "steps_meeting_rmin": best["steps_meeting_rmin"],
+        "generations": trainer.generation, "seeds": seeds,
         "sum_rate_gbps_mean": statistics.fmean(rates),
         "sum_rate_gbps_std": statistics.pstdev(rates) if len(rates) > 1 else 0.0,
         "per_seed": per_seed, "episode_upper_bound_gbps": bound,
