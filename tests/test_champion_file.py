@@ -17,6 +17,10 @@ def test_a_good_champion_round_trips(tmp_path):
     path = save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", _meta())
     module, meta = load_champion(path)
     assert meta == _meta() and module(torch.zeros(3, 11)).shape == (3, 32)
+    # a float64 module is probed in float64 (a float32 probe would fail its matmul)
+    path = save_module(torch.nn.Linear(11, 32).double(), tmp_path / "champion64.pt", _meta())
+    module, _ = load_champion(path)
+    assert module(torch.zeros(1, 11, dtype=torch.float64)).dtype == torch.float64
 
 
 def _damaged(meta: dict, how: str) -> dict:

@@ -40,7 +40,8 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
 
     A ValueError naming `meta` or `module`, with nothing written, unless `load_champion` and
     `prosky evaluate model` could read the file back: meta as `champion_meta` makes it, and the module
-    mapping a zero observation [1, obs_dim] to finite float scores [1, n_actions] (a genome compiled
+    mapping a zero observation [1, obs_dim] (on its device, in its float dtype) to finite float scores
+    [1, n_actions] (a genome compiled
     with another config than the meta's scenario sizes would pick from the wrong actions)."""
     try:
         blob = json.dumps(meta, indent=1)
@@ -52,8 +53,11 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
     with warnings.catch_warnings():  # TorchScript is deprecated upstream but is the portable format asked for
         warnings.simplefilter("ignore", DeprecationWarning)
         scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
-    with torch.no_grad():
-        flaw, cause = scores_flaw(scripted, torch.zeros(1, meta["observation"]["dim"]),
+    tensors = [*scripted.parameters(), *scripted.buffers()]
+    like = {"device": tensors[0].device, "dtype": next((t.dtype for t in tensors if t.is_floating_point()),
+                                                       torch.float32)} if tensors else {}
+    with torch.no_grad():  # on the module's device, in its float dtype
+        flaw, cause = scores_flaw(scripted, torch.zeros(1, meta["observation"]["dim"], **like),
                                   meta["actions"]["n_actions"])
     if flaw:
         raise ValueError(f"module: {flaw}") from cause
