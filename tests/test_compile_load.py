@@ -45,12 +45,7 @@ class ReferenceModule(PopulationModule):
         depth = cp._capacity(max((p.depth for p in plans), default=1), self.depth)
         out_src = self.output_sources or (self.sum_path and any(
             src in self.output_keys for p in plans for links in p.incoming.values() for src, _ in links))
-        grew = (P, hidden, fan_in, depth, out_src) != (self.population, self.hidden, self.fan_in, self.depth,
-                                                       self.output_sources)
-        self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
-        self.output_sources = out_src
-        if grew:
-            self._allocate(P)
+        grew = self._resize(P, hidden, fan_in, depth, out_src)  # the module's bookkeeping; the fill is ours
         self._reference_fill(genomes, plans)
         return grew
 

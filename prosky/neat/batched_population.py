@@ -243,12 +243,7 @@ class PopulationModule(nn.Module):
         depth = _capacity(plan.depth, self.depth)
         # once some genome fed a node from an output, keep the full [N, N] source layout (no flip-flop)
         out_src = self.output_sources or (self.sum_path and bool((plan.h_src < self.num_outputs).any()))
-        grew = (P, hidden, fan_in, depth, out_src) != (self.population, self.hidden, self.fan_in, self.depth,
-                                                       self.output_sources)
-        self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
-        self.output_sources = out_src
-        if grew:
-            self._allocate(P)
+        grew = self._resize(P, hidden, fan_in, depth, out_src)
         self._fill(plan)
         with torch.no_grad():
             last = plan.population - 1
@@ -256,6 +251,16 @@ class PopulationModule(nn.Module):
                 buf = getattr(self, name)
                 if buf.shape[0] > plan.population:
                     buf[plan.population :] = buf[last : last + 1]
+        return grew
+
+    def _resize(self, P: int, hidden: int, fan_in: int, depth: int, output_sources: bool) -> bool:
+        """Take these capacities; True (and fresh zero buffers) if any differs from the current ones."""
+        grew = (P, hidden, fan_in, depth, output_sources) != (self.population, self.hidden, self.fan_in,
+                                                               self.depth, self.output_sources)
+        self.population, self.hidden, self.fan_in, self.depth = P, hidden, fan_in, depth
+        self.output_sources = output_sources
+        if grew:
+            self._allocate(P)
         return grew
 
     def _fill(self, plan: _PopulationPlan) -> None:
