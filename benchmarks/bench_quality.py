@@ -6,6 +6,7 @@ ProSky row and the oracle's episode bound.
                                        [--observation reference_code|paper]
                                        [--engine tables|objects|neat-python]
                                        [--config INI] [--disable-prob P]
+                                       [--reward paper|reference_code] [--w-u W]
                                        [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
@@ -33,6 +34,10 @@ inputs and actions as the published one is); the JSON rows name it. Like `prosky
 default is the published INI bred as neat-python 0.92 bred it (`enabled_crossover_disable_prob = 0`,
 `PUBLISHED_CODE_RULES`), and an INI given with `--config` is read as written. `--disable-prob P` sets
 that key for prosky's engines (0.75: neat-python 2.0's rule); the rows record the value used.
+`--reward` and `--w-u` train on another reward than the published code's (`--reward paper`: the paper's
+equation, whose last term counts only the unsatisfied users' SE; `--w-u` its weight, 1 by default);
+the sum rates, the bound and steps_meeting_rmin do not depend on the reward, so the rows compare with
+the published ones as they are.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ import argparse
 import importlib.metadata
 import inspect
 import json
+import math
 import os
 import random
 import statistics
@@ -122,11 +128,12 @@ class NeatPythonTrainer:
 
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
         pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
-        engine: str = "tables", ini: str | None = None, disable_prob: float | None = None):
+        engine: str = "tables", ini: str | None = None, disable_prob: float | None = None,
+        reward: dict | None = None):
     """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end.
     `disable_prob`: the config's `enabled_crossover_disable_prob` instead of the default's (prosky's
-    engines only)."""
-    scn = presets.reference_code(rmin=r, observation=observation)
+    engines only); `reward`: scenario fields (reward, w_u) to train on instead of the published code's."""
+    scn = presets.reference_code(rmin=r, observation=observation, **(reward or {}))
     config = neat_config_for(scn, ini, pop_size=pop_size)
     if disable_prob is not None:
         if engine == "neat-python":
@@ -150,6 +157,7 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         rates = [e["sum_rate_gbps"] for e in episodes]
         mean = statistics.fmean(rates)
         yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
+               "reward": scn.reward, "w_u": scn.w_u,
                "enabled_crossover_disable_prob": (None if engine == "neat-python"
                                                   else config.genome.enabled_crossover_disable_prob),
                "neat_python_version": (importlib.metadata.version("neat-python") if engine == "neat-python"
@@ -179,6 +187,9 @@ def main() -> None:
     ap.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
     ap.add_argument("--disable-prob", type=float, default=None,
                     help="enabled_crossover_disable_prob (default: the trainer's, 0 for the published INI)")
+    ap.add_argument("--reward", choices=("paper", "reference_code"), default=None,
+                    help="train on this reward's form (default: the published code's, reference_code)")
+    ap.add_argument("--w-u", type=float, default=None, help="its weight on the SE term (default 1)")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
@@ -186,6 +197,9 @@ def main() -> None:
         ap.error(f"--disable-prob: must be a probability in [0, 1] (got {args.disable_prob})")
     if args.disable_prob is not None and args.engine == "neat-python":
         ap.error("--disable-prob: neat-python breeds by its own rules; only for --engine tables|objects")
+    if args.w_u is not None and not math.isfinite(args.w_u):
+        ap.error(f"--w-u: must be finite (got {args.w_u})")
+    reward = {k: v for k, v in (("reward", args.reward), ("w_u", args.w_u)) if v is not None}
     torch.set_num_threads(1)
     rows = []
     out = Path(args.out)
@@ -195,7 +209,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
-                       tuple(args.marks), args.first_seed, args.engine, args.config, args.disable_prob):
+                       tuple(args.marks), args.first_seed, args.engine, args.config, args.disable_prob,
+                       reward):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             gens = f"{row['generation_reached']} (stopped)" if row["stopped_early"] else row["generations"]

@@ -15,7 +15,16 @@ from .errors import ArgumentError
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
                  "scenario": "--scenario", "num_users": "--num-users",
-                 "observation": "--observation"}
+                 "observation": "--observation", "reward": "--reward", "w_r": "--w-r", "w_s": "--w-s",
+                 "w_u": "--w-u"}
+
+#: The reward options: scenario field -> (option, help).
+REWARD_OPTIONS = {
+    "w_r": ("--w-r", "reward weight on the sum SE when every user meets R_min (default: the scenario's)"),
+    "w_s": ("--w-s", "reward per user that meets R_min (default: the scenario's)"),
+    "w_u": ("--w-u", "reward weight on the unsatisfied users' SE (--reward paper) or on every user's SE "
+                     "(reference_code) (default: the scenario's)"),
+}
 
 
 class CliError(Exception):
@@ -76,6 +85,12 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
                    help="preset name: reference_code, paper or random_layout")
     p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
+    p.add_argument("--reward", choices=("paper", "reference_code"), default=None,
+                   help="the reward's form (default: the scenario's): paper, the paper's equation (SE of "
+                        "the unsatisfied users only), or reference_code, the published code's (every "
+                        "user's SE); the sum rate does not depend on it")
+    for option, text in REWARD_OPTIONS.values():
+        p.add_argument(option, type=finite_float, default=None, help=text)
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
     p.add_argument("--layout-seed", type=seed_int, default=None,
                    help="layout seed (random_layout, and train neat --random-layouts; default 0)")
@@ -149,14 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=None):
-    """The Scenario named by --scenario (or `base`) with --power-dbm / --rmin applied."""
+    """The Scenario named by --scenario (or `base`) with --power-dbm, --rmin and the reward options
+    applied."""
     from .sim import presets
 
     overrides = {}
-    if args.power_dbm is not None:
-        overrides["power_dbm"] = args.power_dbm
-    if args.rmin is not None:
-        overrides["rmin"] = args.rmin
+    for field in ("power_dbm", "rmin", "reward", *REWARD_OPTIONS):
+        if getattr(args, field, None) is not None:
+            overrides[field] = getattr(args, field)
     if getattr(args, "observation", None) is not None:
         overrides["observation"] = args.observation
     name = name or args.scenario

@@ -111,6 +111,10 @@ def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
     (("evaluate", "soa", "--scenario", "random_layout", "--layout-seed", "-5"), "--layout-seed"),
     (("evaluate", "soa", "--threads", "100000"), "--threads"),
     (("bench", "--threads", "100000"), "--threads"),
+    (("evaluate", "soa", "--reward", "sum"), "--reward"),
+    (("evaluate", "oracle", "--w-u", "nan"), "--w-u"),
+    (("train", "neat", "--w-r", "inf", "--generations", "1"), "--w-r"),
+    (("evaluate", "soa", "--w-s", "x"), "--w-s"),
 ])
 def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -403,3 +407,48 @@ def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):
     out = last_json(p)
     assert out["generations"] < 60 and out["stopped_early"]
     assert Path(out["champion"]).is_file() and (logdir / "champion.png").is_file()
+
+
+def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path, capsys):
+    import torch
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    logdir = tmp_path / "run"
+    shaped = ["--rmin", "2.5", "--reward", "paper", "--w-u", "10"]
+    code, out, err = run_main(["train", "neat", *shaped, "--generations", "2", "--pop-size", "6",
+                               "--compile", "off", "--checkpoint-every", "1", "--no-progress",
+                               "--logdir", str(logdir), "--json"], capsys)
+    assert code == 0, err
+    run = last_json(out)
+    acc = EventAccumulator(str(logdir))
+    acc.Reload()
+    text = acc.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert "|reward|paper|" in text and "|w_u|10.0|" in text, text
+    # the champion keeps the reward it was trained on: its episode's mean reward is the training fitness,
+    # and it is the paper's form with w_u = 10, recomputed from the traced per-user SEs
+    trace = tmp_path / "trace.json"
+    code, out, err = run_main(["evaluate", "model", run["champion"], "--trace", str(trace), "--json"], capsys)
+    assert code == 0, err
+    ev = last_json(out)
+    assert ev["reward"] == {"kind": "paper", "w_r": 10.0, "w_s": 100.0, "w_u": 10.0}
+    assert ev["mean_reward"] == pytest.approx(run["fitness"], rel=1e-5)
+    se = torch.tensor(json.loads(trace.read_text())["se"], dtype=torch.float64)  # [300, 4]
+    sat = se >= 2.5
+    paper = 10 * se.sum(1) * sat.all(1) + 100 * sat.sum(1) + 10 * torch.where(sat, 0.0, se).sum(1)
+    assert ev["mean_reward"] == pytest.approx(paper.mean().item(), rel=1e-4)
+    # the published code's reward, asked for on the same champion: another mean reward, the same sum rate
+    code, out, err = run_main(["evaluate", "model", run["champion"], "--reward", "reference_code",
+                               "--w-u", "1", "--json"], capsys)
+    assert code == 0, err
+    published = last_json(out)
+    assert published["reward"]["kind"] == "reference_code"
+    assert published["sum_rate_gbps"] == ev["sum_rate_gbps"]
+    code_reward = 10 * se.sum(1) * sat.all(1) + 100 * sat.sum(1) + se.sum(1)
+    assert published["mean_reward"] == pytest.approx(code_reward.mean().item(), rel=1e-4)
+    assert published["mean_reward"] != pytest.approx(ev["mean_reward"], rel=1e-3)
+    # resuming without the reward options would train another scenario: refused, naming the field
+    code, out, err = run_main(["train", "neat", "--rmin", "2.5", "--generations", "3", "--pop-size", "6",
+                               "--compile", "off", "--no-progress", "--resume",
+                               str(logdir / "checkpoint.pkl"), "--logdir", str(logdir), "--json"], capsys)
+    assert code == 2 and "error: argument --resume:" in err and "scenario reward: 'paper' -> " in err, err
+
