@@ -46,7 +46,6 @@ import argparse
 import importlib.metadata
 import inspect
 import json
-import math
 import os
 import random
 import statistics
@@ -59,6 +58,7 @@ from prosky.baselines.oracle import episode_bound_gbps
 from prosky.neat import CompleteExtinctionException
 from prosky.sim import UavNomaEnv, presets
 from prosky.sim.observation import OBSERVATIONS
+from prosky.sim.scenario import MAX_REWARD_WEIGHT
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
@@ -197,8 +197,8 @@ def main() -> None:
         ap.error(f"--disable-prob: must be a probability in [0, 1] (got {args.disable_prob})")
     if args.disable_prob is not None and args.engine == "neat-python":
         ap.error("--disable-prob: neat-python breeds by its own rules; only for --engine tables|objects")
-    if args.w_u is not None and not math.isfinite(args.w_u):
-        ap.error(f"--w-u: must be finite (got {args.w_u})")
+    if args.w_u is not None and not 0 <= args.w_u <= MAX_REWARD_WEIGHT:  # False for NaN too
+        ap.error(f"--w-u: must lie in [0, {MAX_REWARD_WEIGHT:g}] (got {args.w_u})")
     reward = {k: v for k, v in (("reward", args.reward), ("w_u", args.w_u)) if v is not None}
     torch.set_num_threads(1)
     rows = []

@@ -23,7 +23,8 @@ REWARD_OPTIONS = {
     "w_r": ("--w-r", "reward weight on the sum SE when every user meets R_min (default: the scenario's)"),
     "w_s": ("--w-s", "reward per user that meets R_min (default: the scenario's)"),
     "w_u": ("--w-u", "reward weight on the unsatisfied users' SE (--reward paper) or on every user's SE "
-                     "(reference_code) (default: the scenario's)"),
+                     "(reference_code) (default: the scenario's; with --reward paper, w_u R_min above w_s "
+                     "pays a user just under R_min more than one that meets it)"),
 }
 
 
@@ -88,7 +89,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     p.add_argument("--reward", choices=("paper", "reference_code"), default=None,
                    help="the reward's form (default: the scenario's): paper, the paper's equation (SE of "
                         "the unsatisfied users only), or reference_code, the published code's (every "
-                        "user's SE); the sum rate does not depend on it")
+                        "user's SE); a given policy's sum rate, bound and steps meeting R_min do not depend "
+                        "on it, what training finds does")
     for option, text in REWARD_OPTIONS.values():
         p.add_argument(option, type=finite_float, default=None, help=text)
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")

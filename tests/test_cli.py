@@ -40,6 +40,7 @@ def test_evaluate_oracle_keys_and_order():
     out = last_json(prosky("evaluate", "oracle", "--scenario", "reference_code", "--json"))
     for key in ("static_optimum_gbps", "episode_upper_bound_gbps", "position", "alpha", "sum_rate_gbps"):
         assert key in out, key
+    assert out["reward"] == {"kind": "reference_code", "w_r": 10.0, "w_s": 100.0, "w_u": 1.0}
     soa = last_json(prosky("evaluate", "soa", "--scenario", "reference_code", "--json"))
     assert soa["sum_rate_gbps"] <= out["episode_upper_bound_gbps"] <= out["static_optimum_gbps"] + 1e-9
 
@@ -115,6 +116,9 @@ def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
     (("evaluate", "oracle", "--w-u", "nan"), "--w-u"),
     (("train", "neat", "--w-r", "inf", "--generations", "1"), "--w-r"),
     (("evaluate", "soa", "--w-s", "x"), "--w-s"),
+    (("evaluate", "soa", "--w-s=-1"), "--w-s"),
+    (("train", "neat", "--w-r", "1e38", "--generations", "1"), "--w-r"),
+    (("evaluate", "oracle", "--w-u=-0.5", "--reward", "paper"), "--w-u"),
 ])
 def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -414,7 +418,7 @@ def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     logdir = tmp_path / "run"
-    shaped = ["--rmin", "2.5", "--reward", "paper", "--w-u", "10"]
+    shaped = ["--rmin", "2.5", "--reward", "paper", "--w-u", "10", "--w-s", "50", "--w-r", "8"]
     code, out, err = run_main(["train", "neat", *shaped, "--generations", "2", "--pop-size", "6",
                                "--compile", "off", "--checkpoint-every", "1", "--no-progress",
                                "--logdir", str(logdir), "--json"], capsys)
@@ -423,18 +427,19 @@ def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path
     acc = EventAccumulator(str(logdir))
     acc.Reload()
     text = acc.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
-    assert "|reward|paper|" in text and "|w_u|10.0|" in text, text
+    for row in ("|reward|paper|", "|w_u|10.0|", "|w_s|50.0|", "|w_r|8.0|"):
+        assert row in text, text
     # the champion keeps the reward it was trained on: its episode's mean reward is the training fitness,
-    # and it is the paper's form with w_u = 10, recomputed from the traced per-user SEs
+    # and it is the paper's form with these weights, recomputed from the traced per-user SEs
     trace = tmp_path / "trace.json"
     code, out, err = run_main(["evaluate", "model", run["champion"], "--trace", str(trace), "--json"], capsys)
     assert code == 0, err
     ev = last_json(out)
-    assert ev["reward"] == {"kind": "paper", "w_r": 10.0, "w_s": 100.0, "w_u": 10.0}
+    assert ev["reward"] == {"kind": "paper", "w_r": 8.0, "w_s": 50.0, "w_u": 10.0}
     assert ev["mean_reward"] == pytest.approx(run["fitness"], rel=1e-5)
     se = torch.tensor(json.loads(trace.read_text())["se"], dtype=torch.float64)  # [300, 4]
     sat = se >= 2.5
-    paper = 10 * se.sum(1) * sat.all(1) + 100 * sat.sum(1) + 10 * torch.where(sat, 0.0, se).sum(1)
+    paper = 8 * se.sum(1) * sat.all(1) + 50 * sat.sum(1) + 10 * torch.where(sat, 0.0, se).sum(1)
     assert ev["mean_reward"] == pytest.approx(paper.mean().item(), rel=1e-4)
     # the published code's reward, asked for on the same champion: another mean reward, the same sum rate
     code, out, err = run_main(["evaluate", "model", run["champion"], "--reward", "reference_code",
@@ -443,9 +448,14 @@ def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path
     published = last_json(out)
     assert published["reward"]["kind"] == "reference_code"
     assert published["sum_rate_gbps"] == ev["sum_rate_gbps"]
-    code_reward = 10 * se.sum(1) * sat.all(1) + 100 * sat.sum(1) + se.sum(1)
+    code_reward = 8 * se.sum(1) * sat.all(1) + 50 * sat.sum(1) + se.sum(1)
     assert published["mean_reward"] == pytest.approx(code_reward.mean().item(), rel=1e-4)
     assert published["mean_reward"] != pytest.approx(ev["mean_reward"], rel=1e-3)
+    # a weight that would overflow the float32 rewards is refused before the episode, naming its option
+    bad_trace = tmp_path / "bad.json"
+    code, out, err = run_main(["evaluate", "model", run["champion"], "--w-r", "1e35", "--trace",
+                               str(bad_trace), "--json"], capsys)
+    assert code == 2 and "error: argument --w-r:" in err and not bad_trace.exists(), err
     # resuming without the reward options would train another scenario: refused, naming the field
     code, out, err = run_main(["train", "neat", "--rmin", "2.5", "--generations", "3", "--pop-size", "6",
                                "--compile", "off", "--no-progress", "--resume",

@@ -46,6 +46,7 @@ def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
     upper_bound_gbps, grid_share_gbps, unconstrained_gbps, domain, tolerance_gbps: its details;
     episode_upper_bound_gbps, episode_upper_bound_unconstrained_gbps, per_step_bound_gbps, bound_method,
     steps_constrained, constructive_gbps, constructive, gap_gbps, target: from `episode_upper_bound`;
+    reward: the scenario's reward settings, which only the constructive policy's mean_reward depends on;
     wall_s: seconds for both.
     """
     stat = static_optimum(scenario)
@@ -55,6 +56,7 @@ def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
               "bound_method", "steps_constrained", "num_steps", "timing", "constructive_gbps", "constructive",
               "constructive_path_gbps", "constructive_target_gbps", "gap_gbps", "target"):
         out[k] = ep.get(k)
+    out["reward"] = scenario.reward_settings
     out["wall_s"] = ep["wall_s"]
     bound, achieved = ep.get("episode_upper_bound_gbps"), ep.get("constructive_gbps")
     out["fraction_of_bound"] = achieved / bound if bound and achieved is not None else None

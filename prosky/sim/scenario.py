@@ -23,6 +23,9 @@ MAX_SNR_DB = 300.0
 #: random_layout --num-users N` took 10.7 s and 0.68 GB here at N = 16, 19.6 s and 1.35 GB at 17 (one
 #: more cluster); 40 users would need 8 * 2^20 actions.
 MAX_USERS = 16
+#: Largest reward weight (w_r, w_s, w_u): the trainer sums 300 steps' rewards in float32, which a weight
+#: of about 6e34 overflows; 1e6 leaves room for any number of users.
+MAX_REWARD_WEIGHT = 1e6
 
 
 @dataclass(frozen=True)
@@ -151,6 +154,11 @@ class Scenario:
         """P_T G / sigma^2: multiply a path gain by this to get the full-power SNR."""
         return self.power_w * self.mimo_gain / self.noise_w
 
+    @property
+    def reward_settings(self) -> dict:
+        """The reward's form and weights, as the JSON results report them."""
+        return {"kind": self.reward, "w_r": self.w_r, "w_s": self.w_s, "w_u": self.w_u}
+
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again)."""
         unknown = set(changes) - {f.name for f in fields(self)}
@@ -231,6 +239,10 @@ def _validate(s: Scenario) -> None:
         raise ValueError(f"area_max: must be > area_min ({s.area_min}), got {s.area_max}")
     if s.rmin < 0:
         raise ValueError(f"rmin: must be >= 0 bit/s/Hz, got {s.rmin}")
+    for name in ("w_r", "w_s", "w_u"):  # a negative weight would reward missing R_min or a lower sum rate
+        if not 0 <= getattr(s, name) <= MAX_REWARD_WEIGHT:
+            raise ValueError(f"{name}: a reward weight must lie in [0, {MAX_REWARD_WEIGHT:g}], "
+                             f"got {getattr(s, name)}")
     if not POWER_DBM_RANGE[0] <= s.power_dbm <= POWER_DBM_RANGE[1]:
         raise ValueError(f"power_dbm: must lie in [{POWER_DBM_RANGE[0]}, {POWER_DBM_RANGE[1]}] dBm "
                          f"(beyond it float32 rates overflow), got {s.power_dbm}")

@@ -58,7 +58,7 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
         res = rollout(env, champion_policy(module), record=trace is not None)
     out = res.summary(0)
     out.update({"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin,
-                "reward": {"kind": scn.reward, "w_r": scn.w_r, "w_s": scn.w_s, "w_u": scn.w_u},
+                "reward": scn.reward_settings,
                 "env_steps": scn.num_steps, "champion": str(path),
                 "fraction_of_bound": fraction_of_bound(scn, out["sum_rate_gbps"])})
     if trace is not None:
