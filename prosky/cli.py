@@ -18,6 +18,10 @@ FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-u
                  "observation": "--observation", "reward": "--reward", "w_r": "--w-r", "w_s": "--w-s",
                  "w_u": "--w-u"}
 
+#: Scenario.MAX_REWARD_WEIGHT as the help shows it (a literal: importing prosky.sim here would import
+#: torch before every --help; tests/test_cli.py checks the two agree).
+REWARD_WEIGHT_RANGE_TEXT = "1e+06"
+
 #: The reward options: scenario field -> (option, help).
 REWARD_OPTIONS = {
     "w_r": ("--w-r", "reward weight on the sum SE when every user meets R_min (default: the scenario's)"),
@@ -92,7 +96,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
                         "user's SE); a given policy's sum rate, bound and steps meeting R_min do not depend "
                         "on it, what training finds does")
     for option, text in REWARD_OPTIONS.values():
-        p.add_argument(option, type=finite_float, default=None, help=text)
+        p.add_argument(option, type=finite_float, default=None,
+                       help=f"{text}; in [0, {REWARD_WEIGHT_RANGE_TEXT}]")
     p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
     p.add_argument("--layout-seed", type=seed_int, default=None,
                    help="layout seed (random_layout, and train neat --random-layouts; default 0)")

@@ -128,6 +128,15 @@ def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, mon
     assert not list(tmp_path.rglob("*")), "a failed command left files behind"
 
 
+def test_reward_weight_help_shows_the_scenario_bound(capsys):
+    from prosky.cli import REWARD_WEIGHT_RANGE_TEXT
+    from prosky.sim.scenario import MAX_REWARD_WEIGHT
+
+    assert float(REWARD_WEIGHT_RANGE_TEXT) == MAX_REWARD_WEIGHT
+    code, out, _ = run_main(["evaluate", "oracle", "--help"], capsys)
+    assert code == 0 and " ".join(out.split()).count(f"in [0, {REWARD_WEIGHT_RANGE_TEXT}]") == 3, out
+
+
 def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     junk = tmp_path / "junk.pkl"
     junk.write_bytes(b"not a pickle")
