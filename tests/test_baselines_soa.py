@@ -72,3 +72,19 @@ def test_soa_al_hourani_not_implemented() -> None:
 def test_soa_height_must_be_finite() -> None:
     with pytest.raises(ValueError, match="h: must be a finite number"):
         soa(presets.reference_code(), h=math.nan)
+
+
+@pytest.mark.parametrize("r", [0.5, 1.0, 3.0])  # every user meets R_min at 0.5 and 1; at 3 the weak users
+@pytest.mark.parametrize("kind", ["reference_code", "paper"])  # cannot
+def test_soa_reports_its_reward_under_the_scenario_reward(kind: str, r: float) -> None:
+    scn = presets.reference_code(rmin=r, reward=kind, w_r=8.0, w_s=50.0, w_u=3.0)
+    out = soa(scn)
+    assert out["reward"] == {"kind": kind, "w_r": 8.0, "w_s": 50.0, "w_u": 3.0}
+    se = out["rates"]
+    met = [v >= r - 1e-9 for v in se]  # at 0.5 the weak users' SE rounds to an ulp under R_min
+    assert all(met) == out["feasible"] == (r < 3.0)
+    unmet = [v for v, m in zip(se, met, strict=True) if not m]
+    own = 3.0 * (sum(se) if kind == "reference_code" else sum(unmet))
+    expected = 8.0 * sum(se) * all(met) + 50.0 * sum(met) + own
+    assert out["mean_reward"] == pytest.approx(expected, rel=1e-12)
+    assert out["steps_meeting_rmin"] == (scn.num_steps if all(met) else 0)

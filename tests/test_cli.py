@@ -32,8 +32,9 @@ def last_json(p: subprocess.CompletedProcess | str) -> dict:
 def test_evaluate_soa_published_row(r, published):
     out = last_json(prosky("evaluate", "soa", "--scenario", "reference_code", "--rmin", str(r), "--json"))
     assert round(out["sum_rate_gbps"], 2) == published
-    for key in ("se_bps_hz", "ee_gbit_per_joule", "rates", "wall_s"):
+    for key in ("se_bps_hz", "ee_gbit_per_joule", "rates", "wall_s", "mean_reward", "steps_meeting_rmin"):
         assert key in out
+    assert out["reward"] == {"kind": "reference_code", "w_r": 10.0, "w_s": 100.0, "w_u": 1.0}
 
 
 def test_evaluate_oracle_keys_and_order():

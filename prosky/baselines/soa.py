@@ -16,6 +16,7 @@ import torch
 
 from prosky.sim.metrics import energy_efficiency, sum_rate_gbps
 from prosky.sim.noma import is_weak, min_weak_share, spectral_efficiency, user_shares
+from prosky.sim.reward import reward
 from prosky.sim.scenario import Scenario
 
 from .split import FEAS_TOL, scenario_clusters, snr_at
@@ -40,7 +41,11 @@ def soa(scenario: Scenario, h: float = 50.0) -> dict:
 
     Keys: sum_rate_gbps, se_bps_hz (summed SE), ee_gbit_per_joule, rates (per-user SE, bit/s/Hz),
     position [x, y, h], alpha (per-user shares), share (per-pair first-user share), feasible (every
-    user meets rmin, up to 1e-9 bit/s/Hz), algo.
+    user meets rmin, up to 1e-9 bit/s/Hz), mean_reward (the scenario's reward of a step, so of the
+    episode), steps_meeting_rmin (of the episode: all of them when feasible, else none), reward (the
+    scenario's reward settings), algo. The weak users' closed-form share meets rmin with equality, which
+    rounding can miss by an ulp; the reward counts a user within 1e-9 of rmin as meeting it, as
+    ``feasible`` does (the env's reward, on SE that cannot land there, would not).
     """
     s = scenario
     pos = torch.tensor([soa_position(s, h)], dtype=torch.float64)  # [1, 3]
@@ -52,6 +57,9 @@ def soa(scenario: Scenario, h: float = 50.0) -> dict:
     alpha = user_shares(share, cl, s.num_users)  # [1, U]
     se = spectral_efficiency(snr, alpha, cl)[0]  # [U]
     total = float(se.sum())
+    feasible = bool((se >= s.rmin - FEAS_TOL).all())
+    met = torch.where(se >= s.rmin - FEAS_TOL, se.clamp(min=s.rmin), se)  # an ulp short counts as met
+    step_reward = float(reward(met[None], s.rmin, s.w_r, s.w_s, s.w_u, s.reward)[0])
     rate = float(sum_rate_gbps(total, s))
     return {
         "algo": "soa",
@@ -62,5 +70,8 @@ def soa(scenario: Scenario, h: float = 50.0) -> dict:
         "position": [float(v) for v in pos[0]],
         "alpha": [float(v) for v in alpha[0]],
         "share": [float(v) for v in share[0]],
-        "feasible": bool((se >= s.rmin - FEAS_TOL).all()),
+        "feasible": feasible,
+        "mean_reward": step_reward,
+        "steps_meeting_rmin": s.num_steps if feasible else 0,
+        "reward": s.reward_settings,
     }
