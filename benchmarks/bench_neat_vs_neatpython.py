@@ -25,8 +25,8 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   2-core CPU; compiled runs only), interleaved generation by generation; the first
   generation (which includes torch.compile) is timed on its own, then --generations generations split
   into `trainer.evaluator.evaluate` and the rest of `step()` (ask, tell, metrics). Also compile=False.
-  --full also runs the whole 1000-generation experiment end to end (construction and compile included,
-  after torch._dynamo.reset(); not the interpreter's start or torch's import), first, before anything
+  --full also runs the whole 1000-generation experiment end to end (construction, importing dynamo and
+  inductor, and the compile included; not the interpreter's start or torch's import), first, before anything
   else compiles: inductor's on-disk cache applies, so point TORCHINDUCTOR_CACHE_DIR at an empty folder
   for a cold compile; the row says which it was (the files in the cache folder at its start).
 
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import importlib.util
 import inspect
 import json
 import os
@@ -192,19 +193,29 @@ def _chunks(n: int, k: int) -> list[int]:
 
 def _cache_files() -> tuple[str, int]:
     """(inductor's cache folder, how many files it holds): 0 files means the next compile is cold."""
+    # the module loaded from its file: importing it as torch._inductor.runtime.cache_dir_utils would run
+    # torch._inductor's __init__, which imports dynamo (some 2-3 s) before the whole run's clock starts
+    path = Path(torch.__file__).parent / "_inductor" / "runtime" / "cache_dir_utils.py"
     try:
-        from torch._inductor.runtime.cache_dir_utils import cache_dir
-    except ImportError:  # another torch layout: unknown
+        spec = importlib.util.spec_from_file_location("_prosky_bench_cache_dir_utils", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        d = Path(module.cache_dir())
+    except (OSError, ImportError, AttributeError):  # another torch layout: unknown
         return "", -1
-    d = Path(cache_dir())
     return str(d), sum(1 for p in d.rglob("*") if p.is_file()) if d.is_dir() else 0
 
 
 def full_run(engine: str, processes: int, seed: int) -> dict:
     """Our whole 1000-generation experiment, construction and compile included, timed end to end."""
-    torch._dynamo.reset()  # compile again in this process (inductor's on-disk cache still applies)
+    # A whole run before this one imported dynamo and compiled: compile again (inductor's on-disk cache
+    # still applies). The first one leaves dynamo unimported, so that it pays for the import, as a
+    # `prosky train neat` process does (asking for the graph count would import it too).
+    dynamo_imported = "torch._dynamo" in sys.modules
+    if dynamo_imported:
+        torch._dynamo.reset()
     folder, files = _cache_files()
-    graphs0 = graphs_compiled()
+    graphs0 = graphs_compiled() if dynamo_imported else 0
     t0 = time.perf_counter()
     scn = presets.reference_code()
     tr = NeatTrainer(scn, neat_config_for(scn), [seed], compile=True, engine=engine,
