@@ -18,7 +18,10 @@ published ProSky value and the episode upper bound (of the policies meeting R_mi
 the JSON's steps_meeting_rmin says how far each champion's episode is one), and writes everything as
 JSON after every row.
 A population whose every species stagnates (the published max_stagnation is 1000, so only past
-generation 1000) ends its r: the row is scored where it stopped and marked "(stopped)".
+generation 1000) stops there with its champion, and the others go on (prosky's engines; with
+`--engine neat-python` it ends the r): a row's `generations_reached` gives each seed's generations,
+and its generations read "(K stopped)" when K populations stopped before them, "(stopped)" when every
+one did, which ends the r.
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
 (physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables);
 `--engine neat-python` evolves with neat-python itself (the optional benchmark dependency, the
@@ -152,6 +155,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
             trainer.run(gen)
         except CompleteExtinctionException as e:  # the published max_stagnation ends long plateaus
             stopped = str(e)
+        reached = (trainer.generations_reached() if hasattr(trainer, "generations_reached")
+                   else [trainer.generation] * seeds)
         train_s = time.perf_counter() - t0
         episodes = [champion_episode(g, config, scn, "cpu") for g in trainer.champions()]
         rates = [e["sum_rate_gbps"] for e in episodes]
@@ -169,7 +174,9 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
                "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
                "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s,
-               "stopped_early": stopped, "generation_reached": trainer.generation}
+               "stopped_early": stopped or getattr(trainer, "extinction_summary", lambda: "")() or None,
+               "all_stopped": stopped is not None, "generation_reached": trainer.generation,
+               "generations_reached": reached}
         if stopped:
             return
 
@@ -213,7 +220,9 @@ def main() -> None:
                        reward):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
-            gens = f"{row['generation_reached']} (stopped)" if row["stopped_early"] else row["generations"]
+            early = sum(g < row["generation_reached"] for g in row["generations_reached"])
+            gens = (f"{row['generation_reached']} (stopped)" if row["all_stopped"]
+                    else f"{row['generations']} ({early} stopped)" if early else row["generations"])
             print(f"| {r} | {row['pop_size']} | {gens} | {row['mean_gbps']:.3f} | "
                   f"{row['std_gbps']:.3f} | {row['min_gbps']:.3f} | {row['max_gbps']:.3f} | {pub} | "
                   f"{row['episode_bound_gbps']:.3f} | {row['mean_fraction_of_bound']:.4f} | "

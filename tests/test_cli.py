@@ -403,6 +403,25 @@ def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):
     assert len(ev["rates"]) == 5
 
 
+def test_train_neat_seeds_run_on_past_one_that_stagnates(tmp_path):
+    """--seeds K: a population whose every species stagnated stops there (neat-python's run of that
+    seed would) and the others run on to --generations; the command still exits 1, naming the seeds."""
+    ini = (REPO / "prosky" / "data" / "prosky-published.ini").read_text()
+    config = tmp_path / "stagnant.ini"
+    config.write_text(ini.replace("max_stagnation  = 1000", "max_stagnation  = 3"))
+    logdir = tmp_path / "run"
+    p = prosky("train", "neat", "--generations", "10", "--pop-size", "10", "--seed", "0", "--seeds", "4",
+               "--config", str(config), "--compile", "off", "--no-progress", "--json", "--logdir",
+               str(logdir), check=False)
+    assert p.returncode == 1, p.stderr
+    assert "seed 0: all species stagnated" in p.stderr and "ran on to generation 10" in p.stderr
+    out = last_json(p)
+    reached = [s["generations"] for s in out["per_seed"]]
+    assert out["generations"] == 10 and max(reached) == 10 and min(reached) < 10, reached
+    assert [s["stopped_early"] is None for s in out["per_seed"]] == [r == 10 for r in reached]
+    assert Path(out["champion"]).is_file() and Path(out["checkpoint"]).is_file()
+
+
 def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):
     """neat-python's semantics: with reset_on_extinction False, a population whose every species went
     max_stagnation generations without improving ends the run. The CLI keeps the champion so far,

@@ -623,37 +623,45 @@ def test_topology_picture_draws_every_edge_left_to_right(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_one_seed_going_extinct_still_records_the_others_last_generation(tmp_path):
-    """With K populations, the generation in which one goes extinct is told to every population (their
-    best genomes see it), enters the history and the env steps, and counts in `generation`; then the
-    extinction is raised, naming the seed(s)."""
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_population_going_extinct_leaves_the_others_running_as_alone(tmp_path, engine):
+    """`--seeds K` runs K independent populations: one whose every species stagnated (reset_on_extinction
+    False) stops there with its champion, while the others go on exactly as they would alone (a
+    checkpoint with it stopped resumes to the same run); the run ends when the last one stops."""
     from prosky.neat import CompleteExtinctionException
 
     scn = presets.reference_code(num_steps=60)
-    cfg = neat_config_for(scn, pop_size=10).with_overrides({"DefaultStagnation": {"max_stagnation": 2}})
-    trainer = NeatTrainer(scn, cfg, list(range(6)))
-    last = {}
-    evaluate = trainer.evaluator.evaluate
-
-    def recording(genomes):
-        fitness, se = evaluate(genomes)
-        last["fitness"] = fitness.tolist()
-        return fitness, se
-
-    trainer.evaluator.evaluate = recording
-    with pytest.raises(CompleteExtinctionException, match=r"^seeds? \d") as e:
-        trainer.run(200)
-    evaluated = len(trainer.history)
-    assert trainer.generation == evaluated and trainer.env_steps == evaluated * 6 * 10 * 60
-    extinct = [int(s) for s in re.match(r"seeds? ([\d, ]+):", str(e.value)).group(1).split(",")]
-    assert extinct and all(0 <= s < 6 for s in extinct)
-    for k, pop in enumerate(trainer.populations):  # every best genome saw the last evaluated generation
-        assert pop.best_genome.fitness >= max(last["fitness"][k * 10 : (k + 1) * 10]), k
-    with pytest.raises(RuntimeError, match=r"went extinct in generation"):
-        trainer.step()
-    with pytest.raises(RuntimeError, match=r"went extinct; a checkpoint"):
-        trainer.save(tmp_path / "checkpoint.pkl")
-    assert not list(tmp_path.iterdir())
+    cfg = neat_config_for(scn, pop_size=10).with_overrides({"DefaultStagnation": {"max_stagnation": 3}})
+    early = NeatTrainer(scn, cfg, [3], engine=engine)  # seed 3 goes extinct within a few generations
+    with pytest.raises(CompleteExtinctionException, match=r"^seed 3: all species stagnated"):
+        early.run(40)
+    stop = early.generation
+    late = NeatTrainer(scn, cfg, [1], engine=engine)  # seed 1 some generations later
+    late.run(stop + 3)
+    both = NeatTrainer(scn, cfg, [3, 1], engine=engine)
+    ck = tmp_path / "ck.pkl"
+    both.run(stop + 3, checkpoint_every=1, checkpoint_path=ck)  # no exception: seed 1 is still alive
+    assert both.extinct and both.generations_reached() == [stop, stop + 3] and both.generation == stop + 3
+    assert len(both.history) == stop + 3 and both.env_steps == (stop + 3) * 2 * 10 * 60
+    assert genome_state(both)[-10:] == genome_state(late)
+    assert both.champions()[0].fitness == pytest.approx(early.champions()[0].fitness)
+    assert both.champions()[1].fitness == pytest.approx(late.champions()[0].fitness)
+    resumed = NeatTrainer(scn, cfg, [3, 1], engine=engine)
+    resumed.load_state(ck)  # written with seed 3 stopped
+    assert resumed.generations_reached() == [stop, stop + 3]
+    resumed.run(stop + 6)
+    both.run(stop + 6)
+    late.run(stop + 6)
+    assert genome_state(resumed) == genome_state(both) and genome_state(both)[-10:] == genome_state(late)
+    assert resumed.generations_reached() == both.generations_reached() == [stop, stop + 6]
+    with pytest.raises(CompleteExtinctionException, match=r"^seed 3: .*; seed 1: all species stagnated"):
+        both.run(200)
+    assert both.generations_reached()[1] == both.generation > stop + 6
+    with pytest.raises(RuntimeError, match=r"every population went extinct"):
+        both.step()
+    with pytest.raises(RuntimeError, match=r"every population went extinct; a checkpoint"):
+        both.save(tmp_path / "other.pkl")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ck.pkl"]
 
 
 def test_a_resume_into_its_own_folder_replaces_the_steps_logged_after_the_checkpoint(tmp_path):

@@ -62,9 +62,12 @@ class NeatTrainer:
     stream is seeded with the first seed: where the scenario draws at random during an episode (a
     random LoS model), each population's draws depend on K and on its place among the seeds, so K
     populations batched are then not K separate runs (with LoS always, the presets', they are: tested).
-    When a population goes extinct (every species stagnant, `reset_on_extinction` False) the others
-    are still told that generation and it is recorded; then `step` raises `CompleteExtinctionException`
-    naming the seed(s), and the trainer neither steps nor saves again.
+    When a population goes extinct (every species stagnant, `reset_on_extinction` False), it stops
+    there, as neat-python's run of that seed would, with its champion, and the others go on as they
+    would alone: its last generation is evaluated again with theirs (so the batch keeps its shape; the
+    results are only reported) and it is not bred again. When the last population stops, `step`
+    raises `CompleteExtinctionException` naming every seed, and the trainer neither steps nor saves
+    again.
     """
 
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
@@ -111,18 +114,23 @@ class NeatTrainer:
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
         self.env_steps = 0
-        self.extinct: set[int] = set()
-        """Indices of the populations whose every species stagnated (`step` raised for them)."""
+        self.extinct: dict[int, str] = {}
+        """Index -> why, of the populations whose every species stagnated (the generation they stopped in)."""
+        self._frozen: dict[int, tuple] = {}  # index -> (genomes, sizes) of an extinct one's last generation
         self.history: list[dict] = []
         self.last_checkpoint: Path | None = None
         """The checkpoint this trainer last wrote (None before its first `save`)."""
 
     @property
     def generation(self) -> int:
-        """Generations evaluated and bred (the same for every population); a population that reached
-        its fitness threshold, or went extinct, counts the generation that did it, which it does not
-        breed from."""
-        return max(p.generation + int(p.done or k in self.extinct) for k, p in enumerate(self.populations))
+        """Generations evaluated and bred: those of the populations still running (of the last one to
+        stop, once all have); a population that reached its fitness threshold, or went extinct, counts
+        the generation that did it, which it does not breed from."""
+        return max(self.generations_reached())
+
+    def generations_reached(self) -> list[int]:
+        """Each population's generations, in seed order: fewer for one that went extinct."""
+        return [p.generation + int(p.done or k in self.extinct) for k, p in enumerate(self.populations)]
 
     @property
     def solved(self) -> list[int]:
@@ -130,39 +138,49 @@ class NeatTrainer:
         ``no_fitness_termination``): as neat-python's `Population.run` does, the run ends there."""
         return [s for s, p in zip(self.seeds, self.populations, strict=True) if p.done]
 
-    def _extinct_seeds(self) -> list[int]:
-        return sorted(self.seeds[k] for k in self.extinct)
+    def extinction_summary(self) -> str:
+        """'seed S: why; ...' for the populations that went extinct, in seed order ('' if none)."""
+        return "; ".join(f"seed {self.seeds[k]}: {self.extinct[k]}" for k in sorted(self.extinct))
+
+    @property
+    def all_extinct(self) -> bool:
+        return len(self.extinct) == len(self.populations)
 
     def step(self) -> dict:
         """Evaluate and reproduce one generation; returns its metrics."""
         if self.solved:
             raise RuntimeError(f"NeatTrainer.step: seed(s) {self.solved} reached the fitness threshold in "
                                f"generation {self.generation - 1}; the run is over")
-        if self.extinct:
-            raise RuntimeError(f"NeatTrainer.step: seed(s) {self._extinct_seeds()} went extinct in "
-                               f"generation {self.generation - 1}; the run is over")
+        if self.all_extinct:
+            raise RuntimeError(f"NeatTrainer.step: every population went extinct "
+                               f"({self.extinction_summary()}); the run is over")
         t0 = time.perf_counter()
-        per_pop = [pop.ask() for pop in self.populations]
+        per_pop = [self._frozen[k][0] if k in self.extinct else pop.ask()
+                   for k, pop in enumerate(self.populations)]
         if self.engine == "tables":
             genomes = per_pop[0] if len(per_pop) == 1 else RowsStack(per_pop)
         else:
             genomes = [g for gs in per_pop for g in gs]
         fitness, mean_se = self.evaluator.evaluate(genomes)  # [K * P], [K * P] summed SE per step
-        sizes = [pop.sizes() for pop in self.populations]  # of the evaluated genomes
+        sizes = [self._frozen[k][1] if k in self.extinct else pop.sizes()  # of the evaluated genomes
+                 for k, pop in enumerate(self.populations)]
         fitness_l = fitness.tolist()
         P = self.pop_size
         rates = sum_rate_gbps(mean_se, self.scenario).tolist()
         best_rate = []
-        extinct: list[tuple[int, CompleteExtinctionException]] = []
-        for k, pop in enumerate(self.populations):  # every one told, even after another went extinct
+        last: CompleteExtinctionException | None = None
+        for k, pop in enumerate(self.populations):
             f = fitness_l[k * P : (k + 1) * P]
             r = rates[k * P : (k + 1) * P]
             best_rate.append(r[max(range(P), key=f.__getitem__)])
+            if k in self.extinct:  # stopped: its genomes were evaluated again, not to be bred from
+                continue
             try:
                 pop.tell(f)
             except CompleteExtinctionException as e:
-                extinct.append((self.seeds[k], e))
-                self.extinct.add(k)
+                self.extinct[k] = str(e)
+                self._frozen[k] = (per_pop[k], sizes[k])
+                last = e
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps
         self.env_steps += steps
@@ -170,10 +188,8 @@ class NeatTrainer:
         self.history.append(metrics)
         for r in self.reporters:
             r.on_metrics(self.generation, metrics)
-        if extinct:  # the generation is recorded; the trainer cannot go on (do not save it)
-            names = ", ".join(str(s) for s, _ in extinct)
-            raise CompleteExtinctionException(f"seed{'s' if len(extinct) > 1 else ''} {names}: "
-                                              f"{extinct[0][1]}") from extinct[0][1]
+        if last is not None and self.all_extinct:  # the generation is recorded; the run is over
+            raise CompleteExtinctionException(self.extinction_summary()) from last
         return metrics
 
     def _metrics(self, fitness: list[float], best_rate: list[float], sizes: list, sps: float) -> dict:
@@ -229,12 +245,14 @@ class NeatTrainer:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Atomically write the populations (with RNG state), env seed, history, evaluation mode, device.
-        Refused once a population went extinct: it is half-stepped, and its checkpoint would not resume."""
-        if self.extinct:
-            raise RuntimeError(f"NeatTrainer.save: seed(s) {self._extinct_seeds()} went extinct; a "
-                               "checkpoint of this trainer would not resume")
+        """Atomically write the populations (with RNG state), env seed, history, evaluation mode, device,
+        and the populations that went extinct with their last generation. Refused once every population
+        went extinct: there is nothing to resume."""
+        if self.all_extinct:
+            raise RuntimeError(f"NeatTrainer.save: every population went extinct; a checkpoint of this "
+                               f"trainer would not resume ({self.extinction_summary()})")
         state = {"scenario": self.scenario.to_dict(), "seeds": self.seeds,
+                 "extinct": self.extinct, "frozen": self._frozen,
                  "envs_per_genome": self.envs_per_genome, "env_steps": self.env_steps,
                  "history": self.history, "env_rng": self.env.generator.get_state(),
                  "populations": self.populations, "layouts": self.layouts,
@@ -275,6 +293,7 @@ class NeatTrainer:
                                 f"would not; the two round float32 differently, so it would not continue "
                                 f"that run exactly (--compile {option}, or auto, follows the checkpoint)")
         self.populations = state["populations"]
+        self.extinct, self._frozen = dict(state.get("extinct", {})), dict(state.get("frozen", {}))
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
 
@@ -333,8 +352,18 @@ def _flawed_fields(state: dict) -> list[str]:
         and len(rng) in RNG_STATE_BYTES.values(),
         "compile": state.get("compile") in (None, True, False),
         "device": state.get("device") in (None, "cpu", "cuda"),
+        "extinct": _extinct_ok(state.get("extinct", {}), state.get("frozen", {}), len(state["populations"])),
     }
     return [f"{k}: {state.get(k)!r:.40}" for k, ok in checks.items() if not ok]
+
+
+def _extinct_ok(extinct, frozen, n: int) -> bool:
+    """The extinct populations as `save` writes them: index -> reason, each with its last generation,
+    and at least one population left running."""
+    return (isinstance(extinct, dict) and isinstance(frozen, dict) and set(extinct) == set(frozen)
+            and len(extinct) < n and all(isinstance(k, int) and 0 <= k < n and isinstance(v, str)
+                                          for k, v in extinct.items())
+            and all(isinstance(v, tuple) and len(v) == 2 for v in frozen.values()))
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:

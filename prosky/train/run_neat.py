@@ -133,13 +133,19 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     stopped = None
     try:
         trainer.run(args.generations, args.checkpoint_every, checkpoint)
-    except CompleteExtinctionException as e:
+    except CompleteExtinctionException:
+        pass  # every population stopped: said below, as when only some did
+    if trainer.extinct:
         stagnation, neat = config.stagnation.max_stagnation, config.neat
-        stopped = (f"{e}: every species went more than max_stagnation = {stagnation} generations without "
-                   f"improving and reset_on_extinction = {neat.reset_on_extinction}, so the run stopped "
-                   f"in generation {trainer.generation} of {args.generations}. The champion so far is in "
-                   f"{logdir}; a --config INI with a larger max_stagnation ([DefaultStagnation]) or "
-                   f"reset_on_extinction = True ([NEAT]) trains longer")
+        where = (f"the run stopped in generation {trainer.generation} of {args.generations}"
+                 if trainer.all_extinct else
+                 f"{'that population' if len(trainer.extinct) == 1 else 'those populations'} stopped there "
+                 f"and the others ran on to generation {trainer.generation}")
+        stopped = (f"{trainer.extinction_summary()}: every species went more than max_stagnation = "
+                   f"{stagnation} generations without improving and reset_on_extinction = "
+                   f"{neat.reset_on_extinction}, so {where}. The champions are in {logdir}; a --config INI "
+                   f"with a larger max_stagnation ([DefaultStagnation]) or reset_on_extinction = True "
+                   f"([NEAT]) trains longer")
     solved = None
     if trainer.solved:  # neat-python's run ends there too: a finished run, not a failed one
         neat = config.neat
@@ -149,12 +155,14 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                   f"trains on)")
 
     per_seed = []
-    for seed, genome in zip(seeds, trainer.champions(), strict=True):
+    for k, (seed, genome, reached) in enumerate(zip(seeds, trainer.champions(), trainer.generations_reached(),
+                                                      strict=True)):
         ep = champion_episode(genome, config, scn, device)
-        per_seed.append({"seed": seed, "fitness": genome.fitness, **ep})
+        per_seed.append({"seed": seed, "fitness": genome.fitness, **ep, "generations": reached,
+                         "stopped_early": trainer.extinct.get(k)})
     best_i = max(range(len(per_seed)), key=lambda i: per_seed[i]["fitness"])
     best, genome = per_seed[best_i], trainer.champions()[best_i]
-    meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=trainer.generation,
+    meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=best["generations"],
                          sum_rate_gbps=best["sum_rate_gbps"])
     champion = save_module(compile_genome(genome, config), logdir / "champion.pt", meta)
     draw_topology(genome, config, logdir / "champion.png", input_names=describe(scn))
