@@ -176,7 +176,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s,
                "stopped_early": stopped or getattr(trainer, "extinction_summary", lambda: "")() or None,
                "all_stopped": stopped is not None, "generation_reached": trainer.generation,
-               "generations_reached": reached}
+               "generations_reached": reached,
+               "stopped_seeds": sorted(seed_list[k] for k in getattr(trainer, "extinct", {}))}
         if stopped:
             return
 
@@ -220,7 +221,7 @@ def main() -> None:
                        reward):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
-            early = sum(g < row["generation_reached"] for g in row["generations_reached"])
+            early = len(row["stopped_seeds"])
             gens = (f"{row['generation_reached']} (stopped)" if row["all_stopped"]
                     else f"{row['generations']} ({early} stopped)" if early else row["generations"])
             print(f"| {r} | {row['pop_size']} | {gens} | {row['mean_gbps']:.3f} | "

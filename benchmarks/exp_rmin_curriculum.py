@@ -63,6 +63,9 @@ def main() -> None:
                     s.last_improved = pop.generation
             trainer.populations = populations
         trainer.run(until)
+        if trainer.extinct:  # a stopped population's last generation stays with its trainer
+            raise SystemExit(f"exp_rmin_curriculum: {trainer.extinction_summary()}; every stage needs "
+                             f"every population running (a schedule within max_stagnation)")
         populations = trainer.populations
         rates = [champion_episode(g, config, scn, "cpu")["sum_rate_gbps"] for g in trainer.champions()]
         row = {"rmin": rmin, "gen": until, "mean": statistics.fmean(rates), "std": statistics.pstdev(rates),

@@ -420,6 +420,16 @@ def test_train_neat_seeds_run_on_past_one_that_stagnates(tmp_path):
     assert out["generations"] == 10 and max(reached) == 10 and min(reached) < 10, reached
     assert [s["stopped_early"] is None for s in out["per_seed"]] == [r == 10 for r in reached]
     assert Path(out["champion"]).is_file() and Path(out["checkpoint"]).is_file()
+    # its checkpoint, written with those populations stopped, resumes to the run straight to 12
+    common = ("train", "neat", "--generations", "12", "--pop-size", "10", "--seed", "0", "--seeds", "4",
+              "--config", str(config), "--compile", "off", "--no-progress", "--json")
+    resumed = last_json(prosky(*common, "--resume", out["checkpoint"], "--logdir", str(tmp_path / "r"),
+                               check=False))
+    straight = last_json(prosky(*common, "--logdir", str(tmp_path / "s"), check=False))
+    keys = ("seed", "fitness", "generations", "stopped_early", "sum_rate_gbps")
+    assert [[s[k] for k in keys] for s in resumed["per_seed"]] == \
+        [[s[k] for k in keys] for s in straight["per_seed"]]
+    assert [s["generations"] for s in resumed["per_seed"]] == [r if r < 10 else 12 for r in reached]
 
 
 def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):

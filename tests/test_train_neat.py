@@ -447,6 +447,22 @@ def test_damaged_checkpoints_are_named(tmp_path):
         damaged = re.escape(f"--resume: {bad} is a damaged checkpoint ({flaw}")
         with pytest.raises(ArgumentError, match=damaged):
             read_checkpoint(bad)
+    # a stopped population's record (`extinct` reasons, `frozen` last generations), two seeds of 8
+    NeatTrainer(scn, cfg, [0, 1]).run(1, checkpoint_path=good)
+    state = read_checkpoint(good)
+    last = (list(range(8)), ([1] * 8, [1] * 8), 1)  # (genomes, sizes, species): only its shape is read
+    ok = {"extinct": {0: "all species stagnated in generation 0"}, "frozen": {0: last}}
+    bad.write_bytes(pickle.dumps({**state, **ok}))
+    assert read_checkpoint(bad)["extinct"] == ok["extinct"]
+    for change in ({"extinct": ok["extinct"]},  # no last generation kept
+                   {"extinct": {0: "x", 1: "y"}, "frozen": {0: last, 1: last}},  # every one stopped
+                   {"extinct": {True: "x"}, "frozen": {True: last}},
+                   {"extinct": {2: "x"}, "frozen": {2: last}},
+                   {"extinct": {0: 5}, "frozen": {0: last}}, {"extinct": {0: "x"}, "frozen": {0: last[:2]}},
+                   {"extinct": {0: "x"}, "frozen": {0: (list(range(3)), *last[1:])}}, {"extinct": [0]}):
+        bad.write_bytes(pickle.dumps({**state, **change}))
+        with pytest.raises(ArgumentError, match=re.escape(f"{bad} is a damaged checkpoint (extinct: ")):
+            read_checkpoint(bad)
 
 
 def test_resume_of_another_scenario_names_the_scenario_not_the_config(tmp_path):
@@ -644,6 +660,9 @@ def test_a_population_going_extinct_leaves_the_others_running_as_alone(tmp_path,
     assert both.extinct and both.generations_reached() == [stop, stop + 3] and both.generation == stop + 3
     assert len(both.history) == stop + 3 and both.env_steps == (stop + 3) * 2 * 10 * 60
     assert genome_state(both)[-10:] == genome_state(late)
+    assert both.populations[0].generation == early.populations[0].generation  # not told again
+    species = early.history[-1]["neat/species"]  # of the generation it stopped in, kept in the means
+    assert both._frozen[0][2] == species >= 1 and both.history[-1]["neat/species"] >= (species + 1) / 2
     assert both.champions()[0].fitness == pytest.approx(early.champions()[0].fitness)
     assert both.champions()[1].fitness == pytest.approx(late.champions()[0].fitness)
     resumed = NeatTrainer(scn, cfg, [3, 1], engine=engine)
@@ -662,6 +681,29 @@ def test_a_population_going_extinct_leaves_the_others_running_as_alone(tmp_path,
     with pytest.raises(RuntimeError, match=r"every population went extinct; a checkpoint"):
         both.save(tmp_path / "other.pkl")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ck.pkl"]
+
+
+@pytest.mark.parametrize("engine, early", [("tables", 3), ("objects", 4)])  # each at 545 in generation 0
+def test_a_population_reaching_the_fitness_threshold_stops_alone(engine, early):
+    """As neat-python's run of that seed would, a population whose best fitness reaches the threshold
+    stops there (unless no_fitness_termination); the others go on as alone, and the run ends when the
+    last one stops, without an exception."""
+    scn = presets.reference_code(num_steps=60)
+    cfg = neat_config_for(scn, pop_size=10).with_overrides(
+        {"NEAT": {"no_fitness_termination": False, "fitness_threshold": 545.0}})
+    alone = NeatTrainer(scn, cfg, [1], engine=engine)
+    alone.run(3)
+    both = NeatTrainer(scn, cfg, [early, 1], engine=engine)
+    both.run(3)
+    assert both.solved == [early] and both.running and both.generations_reached()[1] == 3
+    assert genome_state(both)[-10:] == genome_state(alone)
+    assert both.champions()[0].fitness >= 545.0 > both.champions()[1].fitness
+    both.run(50)  # seed 1 reaches it too, later
+    assert both.solved == [early, 1] and not both.running and not both.extinct
+    assert both.generation == both.generations_reached()[1] < 50
+    assert both.champions()[1].fitness >= 545.0
+    with pytest.raises(RuntimeError, match=rf"every population stopped \(seed\(s\) \[{early}, 1\] reached"):
+        both.step()
 
 
 def test_a_resume_into_its_own_folder_replaces_the_steps_logged_after_the_checkpoint(tmp_path):

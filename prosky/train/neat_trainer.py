@@ -56,18 +56,19 @@ class NeatTrainer:
 
     Each generation: every population's `ask()`, one population forward per step for all
     K * P genomes x E envs, `num_steps` env steps, fitness = the mean per-step reward averaged over the
-    genome's E envs, then every population's `tell()`. Reporters get the tags of DESIGN.md. With
+    genome's E envs, then every running population's `tell()`. Reporters get the tags of DESIGN.md. With
     `layouts` [E, U, 2] the e-th env of every genome serves layout e (training across layouts).
     `processes` is the evaluator's (`PopulationEvaluator`: None for its default). The env's one random
     stream is seeded with the first seed: where the scenario draws at random during an episode (a
     random LoS model), each population's draws depend on K and on its place among the seeds, so K
     populations batched are then not K separate runs (with LoS always, the presets', they are: tested).
-    When a population goes extinct (every species stagnant, `reset_on_extinction` False), it stops
-    there, as neat-python's run of that seed would, with its champion, and the others go on as they
-    would alone: its last generation is evaluated again with theirs (so the batch keeps its shape; the
-    results are only reported) and it is not bred again. When the last population stops, `step`
-    raises `CompleteExtinctionException` naming every seed, and the trainer neither steps nor saves
-    again.
+    A population stops where neat-python's run of that seed would: when it goes extinct (every
+    species stagnant, `reset_on_extinction` False) or reaches the fitness threshold (unless
+    `no_fitness_termination`). It keeps its champion and is not bred again, and the others go on as
+    they would alone: its last generation is evaluated again with theirs, so the batch keeps its shape
+    (those results only enter the reported means, `env_steps` and SPS). The run ends when no
+    population is left running; if every one went extinct, `step` raises
+    `CompleteExtinctionException` naming every seed, and the trainer neither steps nor saves again.
     """
 
     def __init__(self, scenario: Scenario, config: Config, seeds: list[int], envs_per_genome: int = 1,
@@ -116,7 +117,7 @@ class NeatTrainer:
         self.env_steps = 0
         self.extinct: dict[int, str] = {}
         """Index -> why, of the populations whose every species stagnated (the generation they stopped in)."""
-        self._frozen: dict[int, tuple] = {}  # index -> (genomes, sizes) of an extinct one's last generation
+        self._frozen: dict[int, tuple] = {}  # index -> (genomes, sizes, species) of an extinct one's last
         self.history: list[dict] = []
         self.last_checkpoint: Path | None = None
         """The checkpoint this trainer last wrote (None before its first `save`)."""
@@ -129,13 +130,22 @@ class NeatTrainer:
         return max(self.generations_reached())
 
     def generations_reached(self) -> list[int]:
-        """Each population's generations, in seed order: fewer for one that went extinct."""
-        return [p.generation + int(p.done or k in self.extinct) for k, p in enumerate(self.populations)]
+        """Each population's generations, in seed order: fewer for one that stopped early."""
+        return [p.generation + int(self._stopped(k)) for k, p in enumerate(self.populations)]
+
+    def _stopped(self, k: int) -> bool:
+        return k in self.extinct or self.populations[k].done
+
+    @property
+    def running(self) -> bool:
+        """Whether some population is still bred (neither extinct nor solved)."""
+        return not all(self._stopped(k) for k in range(len(self.populations)))
 
     @property
     def solved(self) -> list[int]:
         """The seeds whose population reached the config's fitness threshold (unless
-        ``no_fitness_termination``): as neat-python's `Population.run` does, the run ends there."""
+        ``no_fitness_termination``): as neat-python's `Population.run` does, that population stops
+        there."""
         return [s for s, p in zip(self.seeds, self.populations, strict=True) if p.done]
 
     def extinction_summary(self) -> str:
@@ -148,22 +158,23 @@ class NeatTrainer:
 
     def step(self) -> dict:
         """Evaluate and reproduce one generation; returns its metrics."""
-        if self.solved:
-            raise RuntimeError(f"NeatTrainer.step: seed(s) {self.solved} reached the fitness threshold in "
-                               f"generation {self.generation - 1}; the run is over")
-        if self.all_extinct:
-            raise RuntimeError(f"NeatTrainer.step: every population went extinct "
-                               f"({self.extinction_summary()}); the run is over")
+        if not self.running:
+            solved = f"seed(s) {self.solved} reached the fitness threshold" if self.solved else ""
+            why = "; ".join(x for x in (self.extinction_summary(), solved) if x)
+            how = "went extinct" if self.all_extinct else "stopped"
+            raise RuntimeError(f"NeatTrainer.step: every population {how} ({why}); the run is over")
         t0 = time.perf_counter()
-        per_pop = [self._frozen[k][0] if k in self.extinct else pop.ask()
+        per_pop = [self._frozen[k][0] if k in self._frozen else pop.ask()
                    for k, pop in enumerate(self.populations)]
         if self.engine == "tables":
             genomes = per_pop[0] if len(per_pop) == 1 else RowsStack(per_pop)
         else:
             genomes = [g for gs in per_pop for g in gs]
         fitness, mean_se = self.evaluator.evaluate(genomes)  # [K * P], [K * P] summed SE per step
-        sizes = [self._frozen[k][1] if k in self.extinct else pop.sizes()  # of the evaluated genomes
+        sizes = [self._frozen[k][1] if k in self._frozen else pop.sizes()  # of the evaluated genomes
                  for k, pop in enumerate(self.populations)]
+        species = [self._frozen[k][2] if k in self._frozen else len(pop.species.species)
+                   for k, pop in enumerate(self.populations)]
         fitness_l = fitness.tolist()
         P = self.pop_size
         rates = sum_rate_gbps(mean_se, self.scenario).tolist()
@@ -173,18 +184,18 @@ class NeatTrainer:
             f = fitness_l[k * P : (k + 1) * P]
             r = rates[k * P : (k + 1) * P]
             best_rate.append(r[max(range(P), key=f.__getitem__)])
-            if k in self.extinct:  # stopped: its genomes were evaluated again, not to be bred from
+            if self._stopped(k):  # its genomes were evaluated again, not to be bred from
                 continue
             try:
                 pop.tell(f)
-            except CompleteExtinctionException as e:
+            except CompleteExtinctionException as e:  # (an object-engine population is empty now)
                 self.extinct[k] = str(e)
-                self._frozen[k] = (per_pop[k], sizes[k])
+                self._frozen[k] = (per_pop[k], sizes[k], species[k])
                 last = e
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps
         self.env_steps += steps
-        metrics = self._metrics(fitness_l, best_rate, sizes, steps / dt)
+        metrics = self._metrics(fitness_l, best_rate, sizes, species, steps / dt)
         self.history.append(metrics)
         for r in self.reporters:
             r.on_metrics(self.generation, metrics)
@@ -192,9 +203,11 @@ class NeatTrainer:
             raise CompleteExtinctionException(self.extinction_summary()) from last
         return metrics
 
-    def _metrics(self, fitness: list[float], best_rate: list[float], sizes: list, sps: float) -> dict:
-        """Tagged scalars; with K > 1 populations the mean over populations. ``sizes``: each
-        population's (node genes, enabled connections) per genome."""
+    def _metrics(self, fitness: list[float], best_rate: list[float], sizes: list, species: list[int],
+                 sps: float) -> dict:
+        """Tagged scalars; with K > 1 populations the mean over populations (a stopped one's last
+        generation included). ``sizes``: each population's (node genes, enabled connections) per genome;
+        ``species``: each one's species count."""
         P, K = self.pop_size, len(self.populations)
         best = [max(fitness[k * P : (k + 1) * P]) for k in range(K)]
         rate = sum(best_rate) / K
@@ -206,7 +219,7 @@ class NeatTrainer:
             "charts/sum_rate_gbps": rate,
             "charts/ee_gbit_per_joule": energy_efficiency(rate, self.scenario),
             "charts/SPS": sps,
-            "neat/species": sum(len(p.species.species) for p in self.populations) / K,
+            "neat/species": sum(species) / K,
             "neat/mean_nodes": sum(nodes) / len(nodes),
             "neat/mean_connections": sum(enabled) / len(enabled),
         }
@@ -217,7 +230,7 @@ class NeatTrainer:
     def run(self, generations: int, checkpoint_every: int = 0,
             checkpoint_path: str | Path | None = None) -> None:
         """Run until `generations` generations have completed in total (resumed runs included), or until
-        a population reaches its fitness threshold (`solved`).
+        no population is left running (each one extinct or `solved`).
 
         After the first generation the objects alive then (torch.compile's graphs among them) are moved
         out of the cyclic garbage collector's reach with `gc.freeze()` for the rest of the run: otherwise
@@ -225,7 +238,7 @@ class NeatTrainer:
         """
         frozen = False
         try:
-            while self.generation < generations and not self.solved:
+            while self.generation < generations and self.running:
                 self.step()
                 if not frozen:
                     gc.collect()
@@ -352,18 +365,22 @@ def _flawed_fields(state: dict) -> list[str]:
         and len(rng) in RNG_STATE_BYTES.values(),
         "compile": state.get("compile") in (None, True, False),
         "device": state.get("device") in (None, "cpu", "cuda"),
-        "extinct": _extinct_ok(state.get("extinct", {}), state.get("frozen", {}), len(state["populations"])),
+        "extinct": _extinct_ok(state),
     }
     return [f"{k}: {state.get(k)!r:.40}" for k, ok in checks.items() if not ok]
 
 
-def _extinct_ok(extinct, frozen, n: int) -> bool:
-    """The extinct populations as `save` writes them: index -> reason, each with its last generation,
-    and at least one population left running."""
-    return (isinstance(extinct, dict) and isinstance(frozen, dict) and set(extinct) == set(frozen)
-            and len(extinct) < n and all(isinstance(k, int) and 0 <= k < n and isinstance(v, str)
-                                          for k, v in extinct.items())
-            and all(isinstance(v, tuple) and len(v) == 2 for v in frozen.values()))
+def _extinct_ok(state: dict) -> bool:
+    """The extinct populations as `save` writes them: index -> reason, each with its last generation
+    (genomes, sizes, species count) of pop_size genomes, and not every population extinct."""
+    extinct, frozen, pops = state.get("extinct", {}), state.get("frozen", {}), state["populations"]
+    if not (isinstance(extinct, dict) and isinstance(frozen, dict) and set(extinct) == set(frozen)
+            and len(extinct) < len(pops)):
+        return False
+    size = getattr(getattr(getattr(pops[0], "config", None), "neat", None), "pop_size", None)
+    return all(type(k) is int and 0 <= k < len(pops) and isinstance(extinct[k], str)
+               and isinstance(frozen[k], tuple) and len(frozen[k]) == 3 and len(frozen[k][0]) == size
+               for k in extinct)
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:

@@ -135,31 +135,32 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         trainer.run(args.generations, args.checkpoint_every, checkpoint)
     except CompleteExtinctionException:
         pass  # every population stopped: said below, as when only some did
+    neat, reached = config.neat, trainer.generations_reached()
+    ended = (f"the run ended after {trainer.generation} of {args.generations} generations"
+             if not trainer.running else f"the others ran on to generation {trainer.generation}")
     if trainer.extinct:
-        stagnation, neat = config.stagnation.max_stagnation, config.neat
-        where = (f"the run stopped in generation {trainer.generation} of {args.generations}"
-                 if trainer.all_extinct else
-                 f"{'that population' if len(trainer.extinct) == 1 else 'those populations'} stopped there "
-                 f"and the others ran on to generation {trainer.generation}")
+        stagnation = config.stagnation.max_stagnation
         stopped = (f"{trainer.extinction_summary()}: every species went more than max_stagnation = "
                    f"{stagnation} generations without improving and reset_on_extinction = "
-                   f"{neat.reset_on_extinction}, so {where}. The champions are in {logdir}; a --config INI "
-                   f"with a larger max_stagnation ([DefaultStagnation]) or reset_on_extinction = True "
-                   f"([NEAT]) trains longer")
+                   f"{neat.reset_on_extinction}, so {'it' if len(trainer.extinct) == 1 else 'each'} stopped "
+                   f"there and {ended}. The champions are in {logdir}; a --config INI with a larger "
+                   f"max_stagnation ([DefaultStagnation]) or reset_on_extinction = True ([NEAT]) trains "
+                   f"longer")
     solved = None
     if trainer.solved:  # neat-python's run ends there too: a finished run, not a failed one
-        neat = config.neat
+        gens = sorted({reached[k] for k, p in enumerate(trainer.populations) if p.done})
         solved = (f"seed(s) {trainer.solved} reached the fitness threshold ({neat.fitness_criterion} "
-                  f"fitness >= {neat.fitness_threshold}, [NEAT]) in generation {trainer.generation} of "
-                  f"{args.generations}, where neat-python ends a run (no_fitness_termination = True "
-                  f"trains on)")
+                  f"fitness >= {neat.fitness_threshold}, [NEAT]) in generation{'s' if len(gens) > 1 else ''} "
+                  f"{', '.join(map(str, gens))} of {args.generations}, where neat-python ends a run "
+                  f"(no_fitness_termination = True trains on)" + ("" if trainer.extinct else f"; {ended}"))
 
     per_seed = []
-    for k, (seed, genome, reached) in enumerate(zip(seeds, trainer.champions(), trainer.generations_reached(),
-                                                      strict=True)):
+    champions = trainer.champions()
+    for k, (seed, genome, pop) in enumerate(zip(seeds, champions, trainer.populations, strict=True)):
         ep = champion_episode(genome, config, scn, device)
-        per_seed.append({"seed": seed, "fitness": genome.fitness, **ep, "generations": reached,
-                         "stopped_early": trainer.extinct.get(k)})
+        why = trainer.extinct.get(k) or ("reached the fitness threshold" if pop.done else None)
+        per_seed.append({"seed": seed, "fitness": genome.fitness, **ep, "generations": reached[k],
+                         "stopped_early": why})
     best_i = max(range(len(per_seed)), key=lambda i: per_seed[i]["fitness"])
     best, genome = per_seed[best_i], trainer.champions()[best_i]
     meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=best["generations"],
@@ -183,7 +184,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         "wall_s": time.perf_counter() - t0,
         "evaluated_on": "the scenario's own layout" + (
             "; fitness is the mean over the training layouts" if args.random_layouts else ""),
-        "stopped_early": stopped or solved,
+        "stopped_early": "; ".join(x for x in (stopped, solved) if x) or None,
     }
     for r in reporters:
         r.on_end(out)
