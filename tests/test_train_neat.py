@@ -459,7 +459,8 @@ def test_damaged_checkpoints_are_named(tmp_path):
                    {"extinct": {True: "x"}, "frozen": {True: last}},
                    {"extinct": {2: "x"}, "frozen": {2: last}},
                    {"extinct": {0: 5}, "frozen": {0: last}}, {"extinct": {0: "x"}, "frozen": {0: last[:2]}},
-                   {"extinct": {0: "x"}, "frozen": {0: (list(range(3)), *last[1:])}}, {"extinct": [0]}):
+                   {"extinct": {0: "x"}, "frozen": {0: (list(range(3)), *last[1:])}},
+                   {"extinct": {0: "x"}, "frozen": {0: (5, *last[1:])}}, {"extinct": [0]}):
         bad.write_bytes(pickle.dumps({**state, **change}))
         with pytest.raises(ArgumentError, match=re.escape(f"{bad} is a damaged checkpoint (extinct: ")):
             read_checkpoint(bad)

@@ -379,8 +379,8 @@ def _extinct_ok(state: dict) -> bool:
         return False
     size = getattr(getattr(getattr(pops[0], "config", None), "neat", None), "pop_size", None)
     return all(type(k) is int and 0 <= k < len(pops) and isinstance(extinct[k], str)
-               and isinstance(frozen[k], tuple) and len(frozen[k]) == 3 and len(frozen[k][0]) == size
-               for k in extinct)
+               and isinstance(frozen[k], tuple) and len(frozen[k]) == 3
+               and hasattr(frozen[k][0], "__len__") and len(frozen[k][0]) == size for k in extinct)
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:
