@@ -19,9 +19,9 @@ the JSON's steps_meeting_rmin says how far each champion's episode is one), and 
 JSON after every row.
 A population whose every species stagnates (the published max_stagnation is 1000, so only past
 generation 1000) stops there with its champion, and the others go on (prosky's engines; with
-`--engine neat-python` it ends the r): a row's `generations_reached` gives each seed's generations,
-and its generations read "(K stopped)" when K populations stopped before them, "(stopped)" when every
-one did, which ends the r.
+`--engine neat-python` it ends the r, the row's `all_stopped` is then true and `stopped_seeds` empty):
+a row's `generations_reached` gives each seed's generations, and its generations read "(K stopped)"
+when K populations stopped before them, "(stopped)" when every one did, which ends the r.
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
 (physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables);
 `--engine neat-python` evolves with neat-python itself (the optional benchmark dependency, the

@@ -23,6 +23,7 @@ import time
 import torch
 
 from prosky.baselines.oracle import episode_bound_gbps
+from prosky.neat import CompleteExtinctionException
 from prosky.sim import presets
 from prosky.train.neat_trainer import NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
@@ -62,7 +63,10 @@ def main() -> None:
                     s.fitness_history = []
                     s.last_improved = pop.generation
             trainer.populations = populations
-        trainer.run(until)
+        try:
+            trainer.run(until)
+        except CompleteExtinctionException:
+            pass  # every population stopped: refused below
         if trainer.extinct:  # a stopped population's last generation stays with its trainer
             raise SystemExit(f"exp_rmin_curriculum: {trainer.extinction_summary()}; every stage needs "
                              f"every population running (a schedule within max_stagnation)")

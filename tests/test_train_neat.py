@@ -450,7 +450,7 @@ def test_damaged_checkpoints_are_named(tmp_path):
     # a stopped population's record (`extinct` reasons, `frozen` last generations), two seeds of 8
     NeatTrainer(scn, cfg, [0, 1]).run(1, checkpoint_path=good)
     state = read_checkpoint(good)
-    last = (list(range(8)), ([1] * 8, [1] * 8), 1)  # (genomes, sizes, species): only its shape is read
+    last = (list(range(8)), ([1] * 8, [1] * 8), 1)  # (genomes, sizes, species): only their shapes read
     ok = {"extinct": {0: "all species stagnated in generation 0"}, "frozen": {0: last}}
     bad.write_bytes(pickle.dumps({**state, **ok}))
     assert read_checkpoint(bad)["extinct"] == ok["extinct"]
@@ -460,7 +460,9 @@ def test_damaged_checkpoints_are_named(tmp_path):
                    {"extinct": {2: "x"}, "frozen": {2: last}},
                    {"extinct": {0: 5}, "frozen": {0: last}}, {"extinct": {0: "x"}, "frozen": {0: last[:2]}},
                    {"extinct": {0: "x"}, "frozen": {0: (list(range(3)), *last[1:])}},
-                   {"extinct": {0: "x"}, "frozen": {0: (5, *last[1:])}}, {"extinct": [0]}):
+                   {"extinct": {0: "x"}, "frozen": {0: (5, *last[1:])}},
+                   {"extinct": {0: "x"}, "frozen": {0: (last[0], [1] * 8, 1)}},
+                   {"extinct": {0: "x"}, "frozen": {0: (last[0], last[1], "1")}}, {"extinct": [0]}):
         bad.write_bytes(pickle.dumps({**state, **change}))
         with pytest.raises(ArgumentError, match=re.escape(f"{bad} is a damaged checkpoint (extinct: ")):
             read_checkpoint(bad)
@@ -696,7 +698,7 @@ def test_a_population_reaching_the_fitness_threshold_stops_alone(engine, early):
     alone.run(3)
     both = NeatTrainer(scn, cfg, [early, 1], engine=engine)
     both.run(3)
-    assert both.solved == [early] and both.running and both.generations_reached()[1] == 3
+    assert both.solved == [early] and both.running and both.generations_reached() == [1, 3]
     assert genome_state(both)[-10:] == genome_state(alone)
     assert both.champions()[0].fitness >= 545.0 > both.champions()[1].fitness
     both.run(50)  # seed 1 reaches it too, later

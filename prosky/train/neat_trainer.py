@@ -372,15 +372,23 @@ def _flawed_fields(state: dict) -> list[str]:
 
 def _extinct_ok(state: dict) -> bool:
     """The extinct populations as `save` writes them: index -> reason, each with its last generation
-    (genomes, sizes, species count) of pop_size genomes, and not every population extinct."""
+    (genomes, (nodes, connections) per genome, species count) of pop_size genomes, and not every
+    population extinct. (Checkpoints of 81999c7, whose kept generations had no species count, are
+    refused.)"""
     extinct, frozen, pops = state.get("extinct", {}), state.get("frozen", {}), state["populations"]
     if not (isinstance(extinct, dict) and isinstance(frozen, dict) and set(extinct) == set(frozen)
             and len(extinct) < len(pops)):
         return False
     size = getattr(getattr(getattr(pops[0], "config", None), "neat", None), "pop_size", None)
     return all(type(k) is int and 0 <= k < len(pops) and isinstance(extinct[k], str)
-               and isinstance(frozen[k], tuple) and len(frozen[k]) == 3
-               and hasattr(frozen[k][0], "__len__") and len(frozen[k][0]) == size for k in extinct)
+               and isinstance(frozen[k], tuple) and len(frozen[k]) == 3 and _sized(frozen[k][0], size)
+               and isinstance(frozen[k][1], tuple) and len(frozen[k][1]) == 2
+               and all(_sized(v, size) for v in frozen[k][1])
+               and type(frozen[k][2]) is int and frozen[k][2] >= 0 for k in extinct)
+
+
+def _sized(v, n) -> bool:
+    return hasattr(v, "__len__") and len(v) == n
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:

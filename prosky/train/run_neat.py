@@ -188,8 +188,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     }
     for r in reporters:
         r.on_end(out)
-    if stopped:
-        raise RunStopped(stopped, out)
+    if stopped:  # (with a solve beside it, both are said)
+        raise RunStopped(out["stopped_early"], out)
     return out
 
 
