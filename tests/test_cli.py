@@ -356,6 +356,30 @@ def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, c
     assert code == 0 and again["generations"] == 1 and again["fitness"] == first["fitness"], err
 
 
+def test_seeds_that_reach_the_threshold_stop_alone_and_the_exit_status_follows_extinction(tmp_path, capsys):
+    """A population reaching the fitness threshold stops there (seed 2 in its first generation, at 565)
+    while the others run on: exit 0. With max_stagnation 3 beside it, seeds that go extinct make it
+    exit 1, and the summary and stderr say both."""
+    solve = {"no_fitness_termination": None, "fitness_threshold": "565"}
+    run = ["train", "neat", "--generations", "8", "--pop-size", "10", "--seeds", "4", "--compile", "off",
+           "--no-progress", "--json"]
+    code, out, err = run_main([*run, "--config", _ini(tmp_path, "solve.ini", solve),
+                               "--logdir", str(tmp_path / "a")], capsys)
+    summary = last_json(out)
+    assert code == 0, err
+    assert [(s["generations"], s["stopped_early"]) for s in summary["per_seed"]] == \
+        [(8, None), (8, None), (1, "reached the fitness threshold"), (8, None)]
+    assert summary["generations"] == 8 and summary["stopped_early"].startswith(
+        "seed(s) [2] reached the fitness threshold (max fitness >= 565.0, [NEAT]) in generation 1 of 8")
+    assert summary["stopped_early"].endswith("the others ran on to generation 8")
+    both = _ini(tmp_path, "both.ini", {**solve, "max_stagnation": "3"})
+    code, out, err = run_main([*run, "--config", both, "--logdir", str(tmp_path / "b")], capsys)
+    summary = last_json(out)
+    assert code == 1 and "all species stagnated" in err and "seed(s) [2] reached the fitness" in err, err
+    whys = [s["stopped_early"] or "" for s in summary["per_seed"]]
+    assert whys[2] == "reached the fitness threshold" and any("stagnated" in w for w in whys), whys
+
+
 def test_a_failed_worker_process_is_a_message_not_a_traceback(tmp_path, capsys, monkeypatch):
     from prosky.train.worker import WorkerError
 
