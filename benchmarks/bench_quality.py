@@ -103,6 +103,15 @@ class NeatPythonTrainer:
         """Generations every population has completed."""
         return min(p.generation for p in self.populations)
 
+    # NeatTrainer's stop record, empty: a stop here ends the r (`run` raises)
+    extinct: dict[int, str] = {}
+
+    def generations_reached(self) -> list[int]:
+        return [self.generation] * len(self.populations)
+
+    def extinction_summary(self) -> str:
+        return ""
+
     def _fitness(self, items, _config) -> None:
         genomes = [g for _, g in items]
         ev = self.evaluators.get(len(genomes))
@@ -155,8 +164,6 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
             trainer.run(gen)
         except CompleteExtinctionException as e:  # the published max_stagnation ends long plateaus
             stopped = str(e)
-        reached = (trainer.generations_reached() if hasattr(trainer, "generations_reached")
-                   else [trainer.generation] * seeds)
         train_s = time.perf_counter() - t0
         episodes = [champion_episode(g, config, scn, "cpu") for g in trainer.champions()]
         rates = [e["sum_rate_gbps"] for e in episodes]
@@ -174,10 +181,10 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                "std_gbps": statistics.pstdev(rates), "min_gbps": min(rates), "max_gbps": max(rates),
                "published_gbps": PUBLISHED.get(r), "episode_bound_gbps": bound,
                "mean_fraction_of_bound": mean / bound if bound else None, "train_s": train_s,
-               "stopped_early": stopped or getattr(trainer, "extinction_summary", lambda: "")() or None,
+               "stopped_early": stopped or trainer.extinction_summary() or None,
                "all_stopped": stopped is not None, "generation_reached": trainer.generation,
-               "generations_reached": reached,
-               "stopped_seeds": sorted(seed_list[k] for k in getattr(trainer, "extinct", {}))}
+               "generations_reached": trainer.generations_reached(),
+               "stopped_seeds": sorted(seed_list[k] for k in trainer.extinct)}
         if stopped:
             return
 

@@ -57,8 +57,9 @@ def soa(scenario: Scenario, h: float = 50.0) -> dict:
     alpha = user_shares(share, cl, s.num_users)  # [1, U]
     se = spectral_efficiency(snr, alpha, cl)[0]  # [U]
     total = float(se.sum())
-    feasible = bool((se >= s.rmin - FEAS_TOL).all())
-    met = torch.where(se >= s.rmin - FEAS_TOL, se.clamp(min=s.rmin), se)  # an ulp short counts as met
+    ok = se >= s.rmin - FEAS_TOL
+    feasible = bool(ok.all())
+    met = torch.where(ok, se.clamp(min=s.rmin), se)  # an ulp short counts as met
     step_reward = float(reward(met[None], s.rmin, s.w_r, s.w_s, s.w_u, s.reward)[0])
     rate = float(sum_rate_gbps(total, s))
     return {

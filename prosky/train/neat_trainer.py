@@ -164,17 +164,15 @@ class NeatTrainer:
             how = "went extinct" if self.all_extinct else "stopped"
             raise RuntimeError(f"NeatTrainer.step: every population {how} ({why}); the run is over")
         t0 = time.perf_counter()
-        per_pop = [self._frozen[k][0] if k in self._frozen else pop.ask()
-                   for k, pop in enumerate(self.populations)]
+        # each population's generation to evaluate: (genomes, sizes, species count), a stopped one's kept
+        views = [self._frozen[k] if k in self._frozen else (pop.ask(), pop.sizes(), len(pop.species.species))
+                 for k, pop in enumerate(self.populations)]
+        per_pop, sizes, species = (list(x) for x in zip(*views, strict=True))
         if self.engine == "tables":
             genomes = per_pop[0] if len(per_pop) == 1 else RowsStack(per_pop)
         else:
             genomes = [g for gs in per_pop for g in gs]
         fitness, mean_se = self.evaluator.evaluate(genomes)  # [K * P], [K * P] summed SE per step
-        sizes = [self._frozen[k][1] if k in self._frozen else pop.sizes()  # of the evaluated genomes
-                 for k, pop in enumerate(self.populations)]
-        species = [self._frozen[k][2] if k in self._frozen else len(pop.species.species)
-                   for k, pop in enumerate(self.populations)]
         fitness_l = fitness.tolist()
         P = self.pop_size
         rates = sum_rate_gbps(mean_se, self.scenario).tolist()
@@ -190,7 +188,7 @@ class NeatTrainer:
                 pop.tell(f)
             except CompleteExtinctionException as e:  # (an object-engine population is empty now)
                 self.extinct[k] = str(e)
-                self._frozen[k] = (per_pop[k], sizes[k], species[k])
+                self._frozen[k] = views[k]
                 last = e
         dt = time.perf_counter() - t0
         steps = self.env.num_envs * self.scenario.num_steps

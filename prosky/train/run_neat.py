@@ -162,7 +162,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         per_seed.append({"seed": seed, "fitness": genome.fitness, **ep, "generations": reached[k],
                          "stopped_early": why})
     best_i = max(range(len(per_seed)), key=lambda i: per_seed[i]["fitness"])
-    best, genome = per_seed[best_i], trainer.champions()[best_i]
+    best, genome = per_seed[best_i], champions[best_i]
     meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=best["generations"],
                          sum_rate_gbps=best["sum_rate_gbps"])
     champion = save_module(compile_genome(genome, config), logdir / "champion.pt", meta)
