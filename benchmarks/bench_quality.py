@@ -3,7 +3,7 @@ ProSky row and the oracle's episode bound.
 
     python benchmarks/bench_quality.py [--rmin 0 0.5 1 1.5 2 2.5] [--seeds 10] [--first-seed 0]
                                        [--generations 1000] [--pop-size 50] [--marks 100 300]
-                                       [--observation reference_code|paper]
+                                       [--observation reference_code|paper] [--obs-state rates|current]
                                        [--engine tables|objects|neat-python]
                                        [--config INI] [--disable-prob P]
                                        [--reward paper|reference_code] [--w-u W]
@@ -23,7 +23,9 @@ generation 1000) stops there with its champion, and the others go on (prosky's e
 a row's `generations_reached` gives each seed's generations, and its generations read "(K stopped)"
 when K populations stopped before them, "(stopped)" when every one did, which ends the r.
 `--observation paper` trains on the scaled per-user inputs instead of the published 11 raw numbers
-(physics, reward and NEAT config unchanged). `--engine` picks the NEAT engine (default: tables);
+(physics, reward and NEAT config unchanged). `--obs-state current` shows the networks the state after
+each move instead of the published code's one move behind (physics and rates unchanged: they still
+take the position before the move). `--engine` picks the NEAT engine (default: tables);
 `--engine neat-python` evolves with neat-python itself (the optional benchmark dependency, the
 reference for NEAT's semantics): one `neat.Population` per seed, each generation's genomes scored by
 prosky's compiled evaluator (the same fitness as the other engines), each seed with its own `random`
@@ -61,7 +63,7 @@ from prosky.baselines.oracle import episode_bound_gbps
 from prosky.neat import CompleteExtinctionException
 from prosky.sim import UavNomaEnv, presets
 from prosky.sim.observation import OBSERVATIONS
-from prosky.sim.scenario import MAX_REWARD_WEIGHT
+from prosky.sim.scenario import MAX_REWARD_WEIGHT, OBS_STATES
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 from prosky.train.run_neat import champion_episode
@@ -141,11 +143,12 @@ class NeatPythonTrainer:
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
         pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
         engine: str = "tables", ini: str | None = None, disable_prob: float | None = None,
-        reward: dict | None = None):
+        reward: dict | None = None, obs_state: str = "rates"):
     """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end.
     `disable_prob`: the config's `enabled_crossover_disable_prob` instead of the default's (prosky's
-    engines only); `reward`: scenario fields (reward, w_u) to train on instead of the published code's."""
-    scn = presets.reference_code(rmin=r, observation=observation, **(reward or {}))
+    engines only); `reward`: scenario fields (reward, w_u) to train on instead of the published code's;
+    `obs_state`: the scenario's (``'current'``: the networks see the state after each move)."""
+    scn = presets.reference_code(rmin=r, observation=observation, obs_state=obs_state, **(reward or {}))
     config = neat_config_for(scn, ini, pop_size=pop_size)
     if disable_prob is not None:
         if engine == "neat-python":
@@ -168,7 +171,8 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
         episodes = [champion_episode(g, config, scn, "cpu") for g in trainer.champions()]
         rates = [e["sum_rate_gbps"] for e in episodes]
         mean = statistics.fmean(rates)
-        yield {"rmin": r, "observation": observation, "engine": engine, "config": ini or "published",
+        yield {"rmin": r, "observation": observation, "obs_state": obs_state, "engine": engine,
+               "config": ini or "published",
                "reward": scn.reward, "w_u": scn.w_u,
                "enabled_crossover_disable_prob": (None if engine == "neat-python"
                                                   else config.genome.enabled_crossover_disable_prob),
@@ -198,6 +202,9 @@ def main() -> None:
     ap.add_argument("--pop-size", type=int, default=None, help="default: the published config's 50")
     ap.add_argument("--marks", type=int, nargs="*", default=[], help="also score the champions here")
     ap.add_argument("--observation", choices=tuple(OBSERVATIONS), default="reference_code")
+    ap.add_argument("--obs-state", choices=OBS_STATES, default="rates",
+                    help="rates: the published observation, the state before each move; current: the "
+                         "state after it")
     ap.add_argument("--engine", choices=(*ENGINES, "neat-python"), default="tables")
     ap.add_argument("--config", default=None, help="neat-python INI (default: the published config)")
     ap.add_argument("--disable-prob", type=float, default=None,
@@ -225,7 +232,7 @@ def main() -> None:
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
                        tuple(args.marks), args.first_seed, args.engine, args.config, args.disable_prob,
-                       reward):
+                       reward, args.obs_state):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             early = len(row["stopped_seeds"])

@@ -15,8 +15,8 @@ from .errors import ArgumentError
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
                  "scenario": "--scenario", "num_users": "--num-users",
-                 "observation": "--observation", "reward": "--reward", "w_r": "--w-r", "w_s": "--w-s",
-                 "w_u": "--w-u"}
+                 "observation": "--observation", "obs_state": "--obs-state", "reward": "--reward",
+                 "w_r": "--w-r", "w_s": "--w-s", "w_u": "--w-u"}
 
 #: Scenario.MAX_REWARD_WEIGHT as the help shows it (a literal: importing prosky.sim here would import
 #: torch before every --help; tests/test_cli.py checks the two agree).
@@ -124,6 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
     neat.add_argument("--observation", default=None,
                       help="the networks' inputs (default: the scenario's; reference_code: the published "
                            "11 raw numbers, paper: the per-user state scaled to O(1))")
+    neat.add_argument("--obs-state", choices=("rates", "current"), default=None,
+                      help="which state the inputs show (default: the scenario's; rates: the state the "
+                           "step's rates used, under reference_code's timing the one before the move, as "
+                           "the published code does; current: the state after the move)")
     neat.add_argument("--config", default=None,
                       help="neat-python INI, read as written but for num_inputs / num_outputs, which "
                            "the scenario sets (the INI must still give them, as neat-python's must; "
@@ -179,8 +183,9 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
     for field in ("power_dbm", "rmin", "reward", *REWARD_OPTIONS):
         if getattr(args, field, None) is not None:
             overrides[field] = getattr(args, field)
-    if getattr(args, "observation", None) is not None:
-        overrides["observation"] = args.observation
+    for field in ("observation", "obs_state"):
+        if getattr(args, field, None) is not None:
+            overrides[field] = getattr(args, field)
     name = name or args.scenario
     if base is None and name not in presets.PRESETS:
         raise CliError(f"argument --scenario: unknown scenario {name!r}; known: {sorted(presets.PRESETS)}")

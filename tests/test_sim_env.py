@@ -144,6 +144,9 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
     (lambda: presets.paper(h_min=-5.0), "h_min"),
     (lambda: presets.paper(num_steps=0), "num_steps"),
     (lambda: presets.paper(pairing="random"), "pairing"),
+    (lambda: presets.reference_code(obs_state="next"), "obs_state"),
+    (lambda: presets.paper(timing="pre_move", obs_state="current", los_model="al_hourani"),
+     "obs_state: 'current' with timing 'pre_move', observation 'paper' and a random LoS"),
     (lambda: presets.paper().replace(bogus=1), "bogus"),
     (lambda: UavNomaEnv(presets.paper(), num_envs=0), "num_envs"),
     (lambda: UavNomaEnv(presets.paper(), dtype=torch.float16), "dtype"),
@@ -269,3 +272,27 @@ def test_scenarios_whose_snr_overflows_float32_are_refused() -> None:
     env.reset()
     _, r, _, _, info = env.step(torch.zeros(4, dtype=torch.long))
     assert torch.isfinite(r).all() and torch.isfinite(info["se"]).all()
+
+
+@pytest.mark.parametrize("scn", [presets.reference_code(rmin=0.5),
+                                 presets.reference_code(los_model="al_hourani", num_steps=40),
+                                 presets.paper(timing="pre_move", rmin=0.5, num_steps=40)],
+                         ids=["reference_code", "random_los", "paper_pre_move"])
+def test_obs_state_current_is_the_next_steps_rates_observation(scn) -> None:
+    """Under pre_move timing, obs_state 'current' returns at step t what 'rates' returns at step t + 1
+    (the state after move t), with the same rewards and SE; the reset observation is the same."""
+    B, T = 5, scn.num_steps
+    acts = torch.randint(0, scn.num_actions, (T, B), generator=torch.Generator().manual_seed(1))
+    lagged = UavNomaEnv(scn, B, dtype=torch.float64, seed=3)
+    now = UavNomaEnv(scn.replace(obs_state="current"), B, dtype=torch.float64, seed=3)
+    o_lag, _ = lagged.reset()
+    o_now, _ = now.reset()
+    torch.testing.assert_close(o_now, o_lag, rtol=0, atol=0)
+    for t in range(T):
+        o_lag, r_lag, _, _, i_lag = lagged.step(acts[t])
+        if t:
+            torch.testing.assert_close(o_lag, o_now, rtol=1e-12, atol=1e-12)
+        o_now, r_now, _, _, i_now = now.step(acts[t])
+        torch.testing.assert_close(r_now, r_lag, rtol=0, atol=0)
+        torch.testing.assert_close(i_now["se"], i_lag["se"], rtol=0, atol=0)
+    assert not torch.equal(o_now, o_lag)

@@ -146,7 +146,7 @@ class ScalarLoop:
     def step(self, i: int) -> dict:
         s = self.s
         pre, g_pre, obs_pre = [self.x, self.y, self.h], self.gains(), None
-        if s.timing == "pre_move":
+        if s.timing == "pre_move" and s.obs_state == "rates":
             obs_pre = self.obs(g_pre)
         dx, dy, dh, dsh = scalar_action(i, self.K)
         self.x = min(max(self.x + dx * s.step_xy, s.area_min), s.area_max)
@@ -169,7 +169,7 @@ class ScalarLoop:
             rew += s.w_u * sum(v for v, ok in zip(se, sat, strict=True) if not ok)
         else:
             rew += s.w_u * sum(se)
-        obs = obs_pre if obs_pre is not None else self.obs(g)
+        obs = obs_pre if obs_pre is not None else self.obs(self.gains())  # the state after the move
         rate_pos = pre if s.timing == "pre_move" else [self.x, self.y, self.h]
         return dict(obs=obs, reward=rew, se=se, gain=g, rate_pos=rate_pos,
                     pos=[self.x, self.y, self.h], share=list(self.share), alpha=a)
@@ -254,6 +254,9 @@ SCENARIOS = {
     "paper_near_far": lambda: presets.paper(pairing="near_far", rmin=0.5),
     "paper_pre_move_refobs": lambda: presets.paper(timing="pre_move", observation="reference_code",
                                                    reward="reference_code", rmin=1.0),
+    "paper_pre_move_current": lambda: presets.paper(timing="pre_move", obs_state="current", rmin=0.5),
+    "refcode_current": lambda: presets.reference_code(obs_state="current", rmin=1.0),
+    "post_move_current": lambda: presets.paper(obs_state="current", rmin=0.5),
     "random3": lambda: presets.random_layout(seed=1, num_users=3, rmin=0.5),
     "random5": lambda: presets.random_layout(seed=2, num_users=5, rmin=1.0, pairing="near_far"),
     "random6": lambda: presets.random_layout(seed=3, num_users=6, rmin=0.3),

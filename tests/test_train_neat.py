@@ -66,8 +66,9 @@ def assert_same_evaluation(a, b, genomes, tol: float = 1e-6, fitness_atol: float
     torch.testing.assert_close(sa, sb, rtol=tol, atol=tol)
 
 
-def test_fused_compiled_evaluation_matches_eager():
-    scn, cfg = small(pop=8)
+@pytest.mark.parametrize("obs_state", ["rates", "current"])
+def test_fused_compiled_evaluation_matches_eager(obs_state: str):
+    scn, cfg = small(pop=8, obs_state=obs_state)
     eager = NeatTrainer(scn, cfg, [1], compile=False)
     fused = NeatTrainer(scn, cfg, [1], compile=True)
     assert_same_evaluation(fused.evaluator, eager.evaluator, eager.populations[0].ask(), 1e-5, 1e-4)
@@ -600,6 +601,30 @@ def test_cli_observation_option_trains_on_scaled_inputs(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["train", "neat", "--observation", "pixels", "--logdir", str(tmp_path / "bad")])
     assert e.value.code == 2 and "--observation" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_cli_obs_state_option(tmp_path, capsys):
+    """--obs-state current trains on the state after each move; the champion file records it, and
+    `evaluate model` runs the champion on the stored scenario (the same episode as the summary's)."""
+    import json
+
+    from prosky.cli import main
+    from prosky.train.champion import load_champion
+
+    logdir = tmp_path / "run"
+    argv = ["train", "neat", "--generations", "2", "--pop-size", "6", "--obs-state", "current",
+            "--logdir", str(logdir), "--compile", "off", "--no-progress", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    _, meta = load_champion(logdir / "champion.pt")
+    assert meta["scenario"]["obs_state"] == "current" and meta["observation"]["state"] == "current"
+    assert main(["evaluate", "model", str(logdir / "champion.pt"), "--json"]) == 0
+    evaluated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert evaluated["sum_rate_gbps"] == pytest.approx(summary["sum_rate_gbps"], rel=1e-6)
+    with pytest.raises(SystemExit) as e:
+        main(["train", "neat", "--obs-state", "later", "--logdir", str(tmp_path / "bad")])
+    assert e.value.code == 2 and "--obs-state" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
 
 

@@ -40,10 +40,16 @@ def step_physics(scn: Scenario, state: torch.Tensor, alpha: torch.Tensor, delta:
     """
     new_state = torch.clamp(state + delta.index_select(0, actions), lo, hi)  # [B, 3 + K]
     new_alpha = user_shares(new_state[:, 3:], clusters, users.shape[-2])  # [B, U]
-    if scn.timing == "pre_move":  # gains and observation at the position before the move
+    if scn.timing == "pre_move":  # gains (and by default the observation) at the position before the move
         rate_pos = state[:, :3]
         gain = path_gain(scn, rate_pos, users, uniform=uniform)  # [B, U]
-        obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
+        if scn.obs_state == "rates":
+            obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
+        else:  # 'current': the state the next action starts from
+            now = new_state[:, :3]
+            # a random LoS model is only allowed with a layout that reads no gain (Scenario checks)
+            gain_now = path_gain(scn, now, users) if scn.los_model == "always" else None
+            obs = observe(scn, ObsInput(now, new_state[:, 3:], users, gain_now, new_alpha, new_state))
     else:
         rate_pos = new_state[:, :3]
         gain = path_gain(scn, rate_pos, users, uniform=uniform)

@@ -14,13 +14,14 @@ from .scenario import Scenario
 @dataclass(frozen=True)
 class ObsInput:
     """What an observation may read: UAV pos [B, 3], pair shares [B, K], users [B, U, 2],
-    path gains [B, U], per-user shares alpha [B, U] and optionally state = cat([pos, share], 1)
-    [B, 3 + K] (the env's own state tensor; saves a copy)."""
+    path gains [B, U] at pos (None where the layout reads none and they would need a LoS draw), per-user
+    shares alpha [B, U] and optionally state = cat([pos, share], 1) [B, 3 + K] (the env's own state
+    tensor; saves a copy)."""
 
     pos: torch.Tensor
     share: torch.Tensor
     users: torch.Tensor
-    gain: torch.Tensor
+    gain: torch.Tensor | None
     alpha: torch.Tensor
     state: torch.Tensor | None = None
 
@@ -62,6 +63,8 @@ def paper(scn: Scenario, s: ObsInput) -> torch.Tensor:
     L = area_max - area_min; gain_dB is 10 log10(g / g_max) with g_max the gain straight above a user
     at h_min, so it lies in about [-1, 0] over the area; 4 U + 1 numbers.
     """
+    if s.gain is None:
+        raise ValueError("observation: 'paper' reads the path gains, and none were given")
     span = scn.area_max - scn.area_min
     d = _raw(s, with_tail=False).view(-1, s.users.shape[-2], 2) / span  # [B, U, 2]
     g = 10.0 * torch.log10(s.gain / max_path_gain(scn)) / 40.0  # [B, U]

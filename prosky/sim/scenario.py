@@ -13,6 +13,7 @@ PAIRINGS = ("index", "near_far")
 TIMINGS = ("post_move", "pre_move")
 REWARDS = ("paper", "reference_code")
 OBSERVATIONS = ("paper", "reference_code")
+OBS_STATES = ("rates", "current")
 #: Transmit powers the simulator accepts, dBm: the EE sweep's -20..80 with margin.
 POWER_DBM_RANGE = (-100.0, 100.0)
 #: Most a link's SNR may reach at 1 m, dB (P_T + antenna gain + gain_const - noise and noise figure):
@@ -98,6 +99,11 @@ class Scenario:
     """'paper' (unsatisfied users' SE term only) or 'reference_code' (every user's SE added)."""
     observation: str = "paper"
     """Observation layout: 'paper' (4 U + 1, scaled to O(1)) or 'reference_code' (2 U + K + 1, raw)."""
+    obs_state: str = "rates"
+    """Which state the observation shows: 'rates', the state the step's rates used (under 'pre_move' the
+    one before the move, as the published code returns it, so a policy sees where the UAV was one move
+    ago), or 'current', the state after the step's move, which the next action starts from. The two are
+    the same under 'post_move'."""
     rmin: float = 0.0
     """Minimum spectral efficiency R_min / W per user, bit/s/Hz (>= 0)."""
     w_r: float = 10.0
@@ -286,3 +292,9 @@ def _validate(s: Scenario) -> None:
     _choice(s, "timing", TIMINGS)
     _choice(s, "reward", REWARDS)
     _choice(s, "observation", OBSERVATIONS)
+    _choice(s, "obs_state", OBS_STATES)
+    if (s.obs_state == "current" and s.timing == "pre_move" and s.observation == "paper"
+            and s.los_model != "always"):
+        raise ValueError("obs_state: 'current' with timing 'pre_move', observation 'paper' and a random "
+                         f"LoS model ({s.los_model!r}) would show a gain at a position whose LoS is drawn "
+                         "only at the next step; use los_model 'always' or observation 'reference_code'")

@@ -24,7 +24,7 @@ def champion_meta(scenario: Scenario, **extra) -> dict:
         "format": "prosky-champion/1",
         "scenario": scenario.to_dict(),
         "observation": {"layout": scenario.observation, "dim": obs_dim(scenario),
-                        "names": describe(scenario)},
+                        "names": describe(scenario), "state": scenario.obs_state},
         "actions": {
             "n_actions": scenario.num_actions,
             "columns": ["dx", "dy", "dh"] + [f"dshare{k}" for k in range(scenario.num_pairs)],
