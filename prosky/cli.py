@@ -85,9 +85,9 @@ def thread_count(text: str) -> int:
     return v
 
 
-def _common(p: argparse.ArgumentParser, scenario_default: str | None = "reference_code") -> None:
-    p.add_argument("--scenario", default=scenario_default,
-                   help="preset name: reference_code, paper or random_layout")
+def _common(p: argparse.ArgumentParser, scenario_default: str | None = "reference_code",
+            scenario_help: str = "preset name: reference_code, paper or random_layout") -> None:
+    p.add_argument("--scenario", default=scenario_default, help=scenario_help)
     p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
     p.add_argument("--reward", choices=("paper", "reference_code"), default=None,
@@ -162,7 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
         _common(evs.add_parser(name, help=text))
     model = evs.add_parser("model", help="run a champion TorchScript file for one episode")
     model.add_argument("champion", help="CHAMPION.pt written by prosky train")
-    _common(model, scenario_default=None)
+    _common(model, scenario_default=None,
+            scenario_help="preset name (reference_code, paper or random_layout) to run the champion on, "
+                          "with the --obs-state it was trained on (default: its stored scenario)")
     model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
 
     bench = sub.add_parser("bench", help="quick env and population-forward throughput")
@@ -248,7 +250,12 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
                                "name")
 
         def scenario(stored):
-            return scenario_from_args(args, base=None if args.scenario else stored)
+            if not args.scenario:
+                return scenario_from_args(args, base=stored)
+            try:  # another preset's physics, but the inputs the champion was trained on
+                return scenario_from_args(args).replace(obs_state=stored.obs_state)
+            except ValueError as e:
+                raise CliError(f"argument --scenario: {e}") from e
 
         try:
             out = evaluate_champion(args.champion, scenario, device=device, trace=args.trace)

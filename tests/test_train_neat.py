@@ -520,6 +520,7 @@ def test_cli_run_writes_tensorboard_tags_and_portable_champion(tmp_path):
     assert "hyperparameters/text_summary" in acc.Tags()["tensors"]
     text = acc.Tensors("hyperparameters/text_summary")[0].tensor_proto.string_val[0].decode()
     assert "|enabled_crossover_disable_prob|0.0|" in text, text
+    assert "|observation|reference_code|" in text and "|obs_state|rates|" in text, text
     # the champion loads with torch alone (prosky not importable) and gives the same actions
     champion = logdir / "champion.pt"
     obs = torch.randn(16, 11) * 20
@@ -622,6 +623,13 @@ def test_cli_obs_state_option(tmp_path, capsys):
     assert main(["evaluate", "model", str(logdir / "champion.pt"), "--json"]) == 0
     evaluated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert evaluated["sum_rate_gbps"] == pytest.approx(summary["sum_rate_gbps"], rel=1e-6)
+    # on a preset named with --scenario, the champion still gets the inputs it was trained on
+    trace = tmp_path / "trace.json"
+    assert main(["evaluate", "model", str(logdir / "champion.pt"), "--scenario", "reference_code",
+                 "--trace", str(trace), "--json"]) == 0
+    on_preset = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert json.loads(trace.read_text())["scenario"]["obs_state"] == "current"
+    assert on_preset["sum_rate_gbps"] == evaluated["sum_rate_gbps"]
     with pytest.raises(SystemExit) as e:
         main(["train", "neat", "--obs-state", "later", "--logdir", str(tmp_path / "bad")])
     assert e.value.code == 2 and "--obs-state" in capsys.readouterr().err

@@ -120,7 +120,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     reporters = [TensorBoardReporter(logdir, purge), ProgressReporter("neat", disable=args.no_progress)]
     trainer.reporters = reporters
     hparams = {"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin, "reward": scn.reward,
-               "w_r": scn.w_r, "w_s": scn.w_s, "w_u": scn.w_u, "seeds": seeds,
+               "w_r": scn.w_r, "w_s": scn.w_s, "w_u": scn.w_u, "observation": scn.observation,
+               "obs_state": scn.obs_state, "seeds": seeds,
                "generations": args.generations, "pop_size": config.neat.pop_size,
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
                "config": str(args.config or "published"), "engine": args.engine,
