@@ -226,6 +226,10 @@ def main() -> None:
     rows = []
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    print(f"observation {args.observation}, obs_state {args.obs_state}, reward "
+          f"{args.reward or 'reference_code'}{f', w_u {args.w_u:g}' if args.w_u is not None else ''}, "
+          f"engine {args.engine}, seeds "
+          f"{args.first_seed}-{args.first_seed + args.seeds - 1}")
     print("| r | pop | generations | mean Gbit/s | std | min | max | published | bound | mean/bound "
           "| train s |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")

@@ -10,7 +10,8 @@ turns back when it sees itself past the optimum then turns one step late: it swi
 each way instead of one. With `obs_state='current'` the same simple rule gives the 2-cycle.
 
 For each observation state, `--seeds` populations (seeds 0..K-1, pop 50, `reference_code` at P_T = 20
-dBm, the trainer's default config) are trained together for `--generations`; each champion runs one
+dBm, the trainer's default config, the compiled evaluation as `prosky train neat` uses it from 50
+generations) are trained together for `--generations`; each champion runs one
 greedy episode (float32, as exported), and over the steps from `--settle` on the script reports the
 mean summed SE, the x and y span of the positions the rates were taken at, and the period of the
 x coordinate, against the best 2-cycle at the static optimum (each point at its best split) and the
@@ -84,7 +85,9 @@ def main(argv: list[str] | None = None) -> None:
     for state in ("rates", "current"):
         scn = presets.reference_code(rmin=args.rmin, obs_state=state)
         config = neat_config_for(scn)
-        trainer = NeatTrainer(scn, config, list(range(args.seeds)))
+        # compiled, as train neat and bench_quality train: eager float32 rounds otherwise, and a seed
+        # could take another course
+        trainer = NeatTrainer(scn, config, list(range(args.seeds)), compile=True)
         trainer.run(args.generations)
         rows = [champion_hover(g, config, scn, args.settle) for g in trainer.champions()]
         for seed, row in enumerate(rows):

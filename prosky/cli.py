@@ -164,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_argument("champion", help="CHAMPION.pt written by prosky train")
     _common(model, scenario_default=None,
             scenario_help="preset name (reference_code, paper or random_layout) to run the champion on, "
-                          "with the --obs-state it was trained on (default: its stored scenario)")
+                          "with the obs_state it was trained on (default: its stored scenario)")
     model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
 
     bench = sub.add_parser("bench", help="quick env and population-forward throughput")
@@ -252,7 +252,9 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
         def scenario(stored):
             if not args.scenario:
                 return scenario_from_args(args, base=stored)
-            try:  # another preset's physics, but the inputs the champion was trained on
+            # another preset, with the champion's obs_state: a layout of another size is refused loudly
+            # (ScenarioMismatch), but the other obs_state would feed the same numbers a move apart
+            try:
                 return scenario_from_args(args).replace(obs_state=stored.obs_state)
             except ValueError as e:
                 raise CliError(f"argument --scenario: {e}") from e

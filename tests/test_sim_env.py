@@ -296,3 +296,18 @@ def test_obs_state_current_is_the_next_steps_rates_observation(scn) -> None:
         torch.testing.assert_close(r_now, r_lag, rtol=0, atol=0)
         torch.testing.assert_close(i_now["se"], i_lag["se"], rtol=0, atol=0)
     assert not torch.equal(o_now, o_lag)
+
+
+def test_a_gain_reading_layout_without_gains_is_refused() -> None:
+    """The 'paper' layout reads path gains; an ObsInput without them (what obs_state 'current' passes
+    for a gain-free layout) is refused with a message, not turned into NaNs or a TypeError."""
+    from prosky.sim.observation import ObsInput, observe
+
+    scn = presets.paper()
+    env = UavNomaEnv(scn, 2, dtype=torch.float64)
+    env.reset()
+    s = ObsInput(env.pos, env.share, env.users, None, env._alpha)
+    with pytest.raises(ValueError, match="observation: 'paper' reads the path gains"):
+        observe(scn, s)
+    gain_free = ObsInput(env.pos, env.share, env.users, None, env._alpha)
+    assert observe(presets.reference_code(), gain_free).shape == (2, 11)

@@ -360,6 +360,8 @@ def test_resume_rejects_other_scenario(tmp_path):
         other.load_state(tmp_path / "ck.pkl")
     with pytest.raises(ValueError, match=r"seeds \(--seed / --seeds\): \[0\] -> \[1\]"):
         NeatTrainer(scn, cfg, [1]).load_state(tmp_path / "ck.pkl")
+    with pytest.raises(ArgumentError, match=r"scenario obs_state: 'rates' -> 'current'"):
+        NeatTrainer(scn.replace(obs_state="current"), cfg, [0]).load_state(tmp_path / "ck.pkl")
 
 
 def test_checkpoint_records_the_evaluation_mode_and_what_was_written(tmp_path):
@@ -629,6 +631,7 @@ def test_cli_obs_state_option(tmp_path, capsys):
                  "--trace", str(trace), "--json"]) == 0
     on_preset = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert json.loads(trace.read_text())["scenario"]["obs_state"] == "current"
+    assert on_preset["obs_state"] == evaluated["obs_state"] == "current"
     assert on_preset["sum_rate_gbps"] == evaluated["sum_rate_gbps"]
     with pytest.raises(SystemExit) as e:
         main(["train", "neat", "--obs-state", "later", "--logdir", str(tmp_path / "bad")])

@@ -14,7 +14,7 @@ from .channel import path_gain
 from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
 from .observation import ObsInput, obs_dim, observe
 from .reward import reward
-from .scenario import Scenario
+from .scenario import GAIN_OBSERVATIONS, Scenario
 
 
 class StepOut(NamedTuple):
@@ -47,8 +47,8 @@ def step_physics(scn: Scenario, state: torch.Tensor, alpha: torch.Tensor, delta:
             obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
         else:  # 'current': the state the next action starts from
             now = new_state[:, :3]
-            # a random LoS model is only allowed with a layout that reads no gain (Scenario checks)
-            gain_now = path_gain(scn, now, users) if scn.los_model == "always" else None
+            # only for a layout that reads gains (which Scenario allows only with LoS 'always')
+            gain_now = path_gain(scn, now, users) if scn.observation in GAIN_OBSERVATIONS else None
             obs = observe(scn, ObsInput(now, new_state[:, 3:], users, gain_now, new_alpha, new_state))
     else:
         rate_pos = new_state[:, :3]

@@ -13,6 +13,8 @@ PAIRINGS = ("index", "near_far")
 TIMINGS = ("post_move", "pre_move")
 REWARDS = ("paper", "reference_code")
 OBSERVATIONS = ("paper", "reference_code")
+#: The observation layouts that read path gains (an obs_state 'current' one then needs the next position's).
+GAIN_OBSERVATIONS = ("paper",)
 OBS_STATES = ("rates", "current")
 #: Transmit powers the simulator accepts, dBm: the EE sweep's -20..80 with margin.
 POWER_DBM_RANGE = (-100.0, 100.0)
@@ -293,8 +295,9 @@ def _validate(s: Scenario) -> None:
     _choice(s, "reward", REWARDS)
     _choice(s, "observation", OBSERVATIONS)
     _choice(s, "obs_state", OBS_STATES)
-    if (s.obs_state == "current" and s.timing == "pre_move" and s.observation == "paper"
+    if (s.obs_state == "current" and s.timing == "pre_move" and s.observation in GAIN_OBSERVATIONS
             and s.los_model != "always"):
-        raise ValueError("obs_state: 'current' with timing 'pre_move', observation 'paper' and a random "
-                         f"LoS model ({s.los_model!r}) would show a gain at a position whose LoS is drawn "
-                         "only at the next step; use los_model 'always' or observation 'reference_code'")
+        raise ValueError(f"obs_state: 'current' with timing 'pre_move', observation {s.observation!r} and a "
+                         f"random LoS model ({s.los_model!r}) would show a gain at a position whose LoS "
+                         "is drawn only at the next step; use los_model 'always' or observation "
+                         "'reference_code'")

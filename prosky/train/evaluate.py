@@ -58,7 +58,7 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
         res = rollout(env, champion_policy(module), record=trace is not None)
     out = res.summary(0)
     out.update({"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin,
-                "reward": scn.reward_settings,
+                "reward": scn.reward_settings, "observation": scn.observation, "obs_state": scn.obs_state,
                 "env_steps": scn.num_steps, "champion": str(path),
                 "fraction_of_bound": fraction_of_bound(scn, out["sum_rate_gbps"])})
     if trace is not None:
