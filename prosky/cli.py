@@ -177,15 +177,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=None):
-    """The Scenario named by --scenario (or `base`) with --power-dbm, --rmin and the reward options
-    applied."""
+    """The Scenario named by --scenario (or `base`) with --power-dbm, --rmin, the reward options and
+    train neat's input options (--observation, --obs-state) applied."""
     from .sim import presets
 
     overrides = {}
-    for field in ("power_dbm", "rmin", "reward", *REWARD_OPTIONS):
-        if getattr(args, field, None) is not None:
-            overrides[field] = getattr(args, field)
-    for field in ("observation", "obs_state"):
+    for field in ("power_dbm", "rmin", "reward", *REWARD_OPTIONS, "observation", "obs_state"):
         if getattr(args, field, None) is not None:
             overrides[field] = getattr(args, field)
     name = name or args.scenario

@@ -138,6 +138,17 @@ def test_reward_weight_help_shows_the_scenario_bound(capsys):
     assert code == 0 and " ".join(out.split()).count(f"in [0, {REWARD_WEIGHT_RANGE_TEXT}]") == 3, out
 
 
+def test_choice_options_offer_the_scenario_choices():
+    """The literals the CLI keeps (it imports no torch before --help) are the Scenario's choices."""
+    from prosky.cli import build_parser
+    from prosky.sim.scenario import OBS_STATES, REWARDS
+
+    train_neat = build_parser()._subparsers._group_actions[0].choices["train"]
+    neat = train_neat._subparsers._group_actions[0].choices["neat"]
+    choices = {a.dest: a.choices for a in neat._actions}
+    assert set(choices["obs_state"]) == set(OBS_STATES) and set(choices["reward"]) == set(REWARDS)
+
+
 def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     junk = tmp_path / "junk.pkl"
     junk.write_bytes(b"not a pickle")

@@ -40,20 +40,17 @@ def step_physics(scn: Scenario, state: torch.Tensor, alpha: torch.Tensor, delta:
     """
     new_state = torch.clamp(state + delta.index_select(0, actions), lo, hi)  # [B, 3 + K]
     new_alpha = user_shares(new_state[:, 3:], clusters, users.shape[-2])  # [B, U]
-    if scn.timing == "pre_move":  # gains (and by default the observation) at the position before the move
-        rate_pos = state[:, :3]
-        gain = path_gain(scn, rate_pos, users, uniform=uniform)  # [B, U]
-        if scn.obs_state == "rates":
-            obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
-        else:  # 'current': the state the next action starts from
-            now = new_state[:, :3]
-            # only for a layout that reads gains (which Scenario allows only with LoS 'always')
-            gain_now = path_gain(scn, now, users) if scn.observation in GAIN_OBSERVATIONS else None
-            obs = observe(scn, ObsInput(now, new_state[:, 3:], users, gain_now, new_alpha, new_state))
-    else:
-        rate_pos = new_state[:, :3]
-        gain = path_gain(scn, rate_pos, users, uniform=uniform)
-        obs = observe(scn, ObsInput(rate_pos, new_state[:, 3:], users, gain, new_alpha, new_state))
+    pre = scn.timing == "pre_move"  # gains at the position before the move, else after it
+    rate_pos = state[:, :3] if pre else new_state[:, :3]
+    gain = path_gain(scn, rate_pos, users, uniform=uniform)  # [B, U]
+    if pre and scn.obs_state == "rates":  # the published code: the state before the move
+        obs = observe(scn, ObsInput(rate_pos, state[:, 3:], users, gain, alpha, state))
+    else:  # the state after the move: where the rates were taken, or (pre_move) where the next ones are
+        obs_pos, obs_gain = rate_pos, gain
+        if pre:  # its gains only for a layout that reads them (Scenario allows that only with LoS 'always')
+            obs_pos = new_state[:, :3]
+            obs_gain = path_gain(scn, obs_pos, users) if scn.observation in GAIN_OBSERVATIONS else None
+        obs = observe(scn, ObsInput(obs_pos, new_state[:, 3:], users, obs_gain, new_alpha, new_state))
     se = spectral_efficiency(gain * scn.snr_scale, new_alpha, clusters)  # [B, U]
     r = reward(se, scn.rmin, scn.w_r, scn.w_s, scn.w_u, scn.reward)  # [B]
     return StepOut(new_state, new_alpha, obs, r, se, gain, rate_pos)
