@@ -164,7 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_argument("champion", help="CHAMPION.pt written by prosky train")
     _common(model, scenario_default=None,
             scenario_help="preset name (reference_code, paper or random_layout) to run the champion on, "
-                          "with the obs_state it was trained on (default: its stored scenario)")
+                          "with the --observation and --obs-state it was trained on (default: its stored "
+                          "scenario)")
     model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
 
     bench = sub.add_parser("bench", help="quick env and population-forward throughput")
@@ -249,10 +250,12 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
         def scenario(stored):
             if not args.scenario:
                 return scenario_from_args(args, base=stored)
-            # another preset, with the champion's obs_state: a layout of another size is refused loudly
-            # (ScenarioMismatch), but the other obs_state would feed the same numbers a move apart
+            # another preset, with the champion's input options, so that its inputs mean what they meant
+            # in training (the preset's own layout, where another, has another size and would be refused
+            # as a ScenarioMismatch; another obs_state would feed the same numbers a move apart)
             try:
-                return scenario_from_args(args).replace(obs_state=stored.obs_state)
+                return scenario_from_args(args).replace(observation=stored.observation,
+                                                        obs_state=stored.obs_state)
             except ValueError as e:
                 raise CliError(f"argument --scenario: {e}") from e
 

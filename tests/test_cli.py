@@ -234,9 +234,13 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     # the same champion on another power level still runs and reports the override
     ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
     assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]
-    # a scenario with another observation size is refused, naming --scenario
-    bad = prosky("evaluate", "model", str(champion), "--scenario", "paper", check=False)
-    assert bad.returncode == 2 and "--scenario" in bad.stderr
+    # on another preset's physics the champion keeps the inputs it was trained on (paper's own are 17)
+    ev3 = last_json(prosky("evaluate", "model", str(champion), "--scenario", "paper", "--json"))
+    assert ev3["scenario"] == "paper" and ev3["observation"] == "reference_code"
+    # a scenario of another size (6 users: 16 inputs, 64 actions) is refused, naming --scenario
+    bad = prosky("evaluate", "model", str(champion), "--scenario", "random_layout", "--num-users", "6",
+                 check=False)
+    assert bad.returncode == 2 and "--scenario" in bad.stderr and "obs_dim 16 / 64" in bad.stderr
     assert oct(champion.stat().st_mode & 0o777) != oct(0o600), "champion should not be owner-only"
 
 

@@ -601,6 +601,13 @@ def test_cli_observation_option_trains_on_scaled_inputs(tmp_path, capsys):
     assert meta["observation"]["layout"] == "paper" and meta["observation"]["dim"] == 17
     assert module(torch.zeros(1, 17)).shape == (1, 32)
     assert main(["evaluate", "model", str(logdir / "champion.pt"), "--json"]) == 0
+    evaluated = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    # on a preset named with --scenario (whose own layout is the raw one), it keeps its scaled inputs
+    assert main(["evaluate", "model", str(logdir / "champion.pt"), "--scenario", "reference_code",
+                 "--json"]) == 0
+    on_preset = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert on_preset["observation"] == evaluated["observation"] == "paper"
+    assert on_preset["sum_rate_gbps"] == evaluated["sum_rate_gbps"]
     with pytest.raises(SystemExit) as e:
         main(["train", "neat", "--observation", "pixels", "--logdir", str(tmp_path / "bad")])
     assert e.value.code == 2 and "--observation" in capsys.readouterr().err
