@@ -47,8 +47,17 @@ def finite_float(text: str) -> float:
     return v
 
 
+#: Largest count (generations, genomes, envs, steps, ...): torch's and numpy's sizes take 64 bits, and a
+#: count past them fails deep inside either with an overflow instead of a message.
+MAX_COUNT = 2**63 - 1
+
+#: Largest seed (--seed, with --seeds the last population's; --layout-seed): numpy's and torch's
+#: generators take 64 bits.
+MAX_SEED = 2**63 - 1
+
+
 def int_at_least(low: int):
-    """argparse type: an integer >= low."""
+    """argparse type: an integer in [low, MAX_COUNT]."""
 
     def parse(text: str) -> int:
         try:
@@ -57,16 +66,14 @@ def int_at_least(low: int):
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from e
         if v < low:
             raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}")
+        if v > MAX_COUNT:
+            raise argparse.ArgumentTypeError(f"must lie in [{low}, {MAX_COUNT}] (64 bits), got {v}")
         return v
 
     return parse
 
 
 positive_int, nonneg_int = int_at_least(1), int_at_least(0)
-
-#: Largest seed (--seed, with --seeds the last population's; --layout-seed): numpy's and torch's
-#: generators take 64 bits.
-MAX_SEED = 2**63 - 1
 
 
 def seed_int(text: str) -> int:
@@ -190,13 +197,17 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
     if base is None and name not in presets.PRESETS:
         raise CliError(f"argument --scenario: unknown scenario {name!r}; known: {sorted(presets.PRESETS)}")
     layouts = name == "random_layout" and base is None
+    hint = ""  # a stored scenario (evaluate model) runs as stored: another layout needs --scenario
+    if base is not None:
+        hint = (" (the champion's stored layout runs as it is; give --scenario random_layout with "
+                "--num-users and --layout-seed for another)" if base.name == "random_layout"
+                else " (give --scenario random_layout)")
     if args.num_users is not None and not layouts:
-        raise CliError("argument --num-users: only the random_layout scenario takes it"
-                       + (" (give --scenario random_layout)" if base is not None else ""))
+        raise CliError("argument --num-users: only the random_layout scenario takes it" + hint)
     if args.layout_seed is not None and not (layouts or getattr(args, "random_layouts", False)):
         raise CliError("argument --layout-seed: only the random_layout scenario"
                        + (" and train neat --random-layouts take it" if hasattr(args, "random_layouts")
-                          else " takes it"))
+                          else " takes it") + hint)
     try:
         if base is not None:
             return base.replace(**overrides)
@@ -225,6 +236,10 @@ def _device(text: str):
 
 def _check_writable(path: Path, option: str) -> None:
     """CliError naming `option` unless a file can be written at `path` (before any work is done)."""
+    try:
+        path.exists()
+    except OSError as e:  # a name the file system refuses: a part of it too long, say
+        raise CliError(f"argument {option}: cannot write {path} ({e.strerror or e})") from e
     if path.is_dir():
         raise CliError(f"argument {option}: {path} is a folder; give a file name")
     parent = path.parent
@@ -263,8 +278,8 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
             out = evaluate_champion(args.champion, scenario, device=device, trace=args.trace)
         except ScenarioMismatch as e:  # the stored scenario matches its champion (load_champion checks)
             raise CliError(f"argument --scenario: {e}") from e
-        except ArgumentError as e:  # the champion file's flaws ("champion: ...")
-            raise CliError(f"argument {e}") from e
+        except ArgumentError as e:  # the champion file's flaws ("champion: ..."), the trace's ("trace: ...")
+            raise CliError(f"argument {'--' if str(e).startswith('trace:') else ''}{e}") from e
     else:
         scn = scenario_from_args(args)
         if args.what == "soa":
@@ -346,10 +361,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"prosky: error: {e}\n")
     except (OSError, WorkerError) as e:  # not an argument's fault (a full disk, a killed worker process)
         parser.exit(1, f"prosky: error: {e}\n")
-    except (MemoryError, RuntimeError) as e:
-        if not isinstance(e, MemoryError) and not _out_of_memory(e):
+    except (MemoryError, RuntimeError, TypeError) as e:
+        why = _memory_failure(e)
+        if why is None:
             raise
-        parser.exit(1, f"prosky: error: out of memory ({_last_line(e)}); a smaller run (fewer envs, genomes "
+        parser.exit(1, f"prosky: error: out of memory ({why}); a smaller run (fewer envs, genomes, steps "
                        "or users) needs less\n")
     except RunStopped as e:  # the summary of what was done still goes out, then a non-zero exit
         out, stopped = e.out, str(e)
@@ -366,11 +382,22 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _out_of_memory(e: BaseException) -> bool:
-    """Whether `e` is torch's failure to allocate a tensor (CPU or CUDA)."""
+#: torch's words where a tensor's size, the product of counts that each fit in 64 bits, does not.
+SIZE_OVERFLOWS = ("Storage size calculation overflowed", "integer multiplication overflow",
+                  "Overflow when unpacking long long")
+
+
+def _memory_failure(e: BaseException) -> str | None:
+    """What to say where `e` is a failure to allocate memory, torch's for a tensor (CPU or CUDA) or a
+    tensor's size past 64 bits; None for any other error."""
     import torch
 
-    return isinstance(e, torch.OutOfMemoryError) or "can't allocate memory" in str(e)
+    text = str(e)
+    if isinstance(e, MemoryError) or isinstance(e, torch.OutOfMemoryError) or "can't allocate memory" in text:
+        return _last_line(e)
+    if any(w in text for w in SIZE_OVERFLOWS):
+        return f"a tensor size past 64 bits: {text.strip().splitlines()[0]}"
+    return None
 
 
 def _last_line(e: BaseException) -> str:

@@ -102,6 +102,7 @@ def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
     (("train", "neat", "--pop-size", "1", "--generations", "1"), "--pop-size"),
     (("train", "neat", "--seed", "-1", "--generations", "1"), "--seed"),
     (("train", "neat", "--seed", str(2**64), "--generations", "1"), "--seed"),
+    (("train", "neat", "--seed", "5", "--seeds", str(2**63 - 1), "--generations", "1"), "--seeds"),
     (("evaluate", "soa", "--layout-seed", "3"), "--layout-seed"),
     (("train", "neat", "--layout-seed", "3", "--generations", "1"), "--layout-seed"),
     (("evaluate", "soa", "--scenario", "nowhere", "--num-users", "3"), "--scenario"),
@@ -120,6 +121,18 @@ def run_main(argv: list[str], capsys) -> tuple[int, str, str]:
     (("evaluate", "soa", "--w-s=-1"), "--w-s"),
     (("train", "neat", "--w-r", "1e38", "--generations", "1"), "--w-r"),
     (("evaluate", "oracle", "--w-u=-0.5", "--reward", "paper"), "--w-u"),
+    # counts past 64 bits, which torch and numpy sizes cannot hold
+    (("bench", "--steps", str(2**64)), "--steps"),
+    (("bench", "--num-envs", "50", str(2**64)), "--num-envs"),
+    (("train", "neat", "--pop-size", str(2**64), "--generations", "1"), "--pop-size"),
+    (("train", "neat", "--envs-per-genome", str(2**64), "--generations", "1"), "--envs-per-genome"),
+    (("train", "neat", "--seeds", str(2**64), "--generations", "1"), "--seeds"),
+    (("train", "neat", "--generations", str(2**64)), "--generations"),
+    (("train", "neat", "--checkpoint-every", str(2**64), "--generations", "1"), "--checkpoint-every"),
+    # a folder name longer than the file system's limit
+    (("train", "neat", "--logdir", "a" * 300, "--generations", "1", "--pop-size", "4"), "--logdir"),
+    # a folder where the INI file should be
+    (("train", "neat", "--config", ".", "--generations", "1"), "--config"),
 ])
 def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -161,6 +174,23 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
         assert p.returncode == 2, (p.stdout, p.stderr)
         assert name in p.stderr
     assert sorted(x.name for x in tmp_path.iterdir()) == ["file", "junk.pkl"]
+
+
+def test_a_logdir_without_room_for_its_files_is_refused_before_any_folder_is_made(tmp_path, capsys):
+    """Each part of the name fits the file system's limit, the whole path too, but not with the event
+    file's name inside: refused, naming --logdir, with no chain of empty folders left behind."""
+    from prosky.train.run_neat import NAME_ROOM
+
+    parts, room = [], 4096 - 30 - len(str(tmp_path))  # 30 bytes short of the limit: no room for the files
+    while room > 1:
+        parts.append("d" * min(200, room - 1))
+        room -= len(parts[-1]) + 1
+    deep = tmp_path.joinpath(*parts)
+    assert 4096 - 31 <= len(str(deep)) < 4096 - 29 and len(str(deep)) + NAME_ROOM > 4096
+    code, out, err = run_main(["train", "neat", "--generations", "1", "--pop-size", "4", "--compile", "off",
+                               "--no-progress", "--logdir", str(deep)], capsys)
+    assert code == 2 and "error: argument --logdir: " in err and "the files a run writes in it" in err, err
+    assert not list(tmp_path.iterdir()), "a refused run left folders behind"
 
 
 def test_resume_continues_to_the_same_result(tmp_path, capsys):
@@ -256,7 +286,9 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
     # options the stored scenario cannot take, and a trace that cannot be written, name their option
     for extra, name in ((("--num-users", "6"), "--num-users"), (("--layout-seed", "2"), "--layout-seed"),
                         (("--trace", str(tmp_path)), "--trace"),
-                        (("--trace", str(tmp_path / "no" / "t.json")), "--trace")):
+                        (("--trace", str(tmp_path / "no" / "t.json")), "--trace"),
+                        (("--trace", "/proc/prosky-test-trace.json"), "--trace"),
+                        (("--trace", str(tmp_path / ("t" * 300))), "--trace")):
         code, out, err = run_main(["evaluate", "model", champion, *extra, "--json"], capsys)
         assert code == 2 and f"error: argument {name}:" in err and out == "", err
     # a damaged prosky.json is named as such
@@ -345,6 +377,19 @@ def test_config_flaws_name_the_option_that_holds_them(tmp_path, capsys):
     code, out, err = run_main([*tiny, "--pop-size", "1", "--logdir", str(tmp_path / "c")], capsys)
     assert code == 2 and "error: argument --pop-size: [NEAT] pop_size" in err, err
     assert not {"a", "b", "c"} & {p.name for p in tmp_path.iterdir()}, "refused runs left folders"
+    # a folder, and a file that is no text
+    code, out, err = run_main([*tiny, "--config", str(tmp_path), "--logdir", str(tmp_path / "d")], capsys)
+    assert code == 2 and f"error: argument --config: {tmp_path} is a folder, not a config file" in err, err
+    binary = tmp_path / "binary.ini"
+    binary.write_bytes(bytes(range(256)))
+    code, out, err = run_main([*tiny, "--config", str(binary), "--logdir", str(tmp_path / "d")], capsys)
+    assert code == 2 and f"error: argument --config: {binary} is not a text file" in err, err
+    # values float32 cannot hold: the networks' scores overflow, and no champion can be saved
+    huge = _ini(tmp_path, "huge.ini", {"bias_init_mean": "1e300", "bias_max_value": "1e300"})
+    code, out, err = run_main([*tiny, "--config", huge, "--pop-size", "4", "--generations", "1",
+                               "--logdir", str(tmp_path / "e")], capsys)
+    assert code == 2 and "error: argument --config: the champion's network returns non-finite scores" in err
+    assert "Traceback" not in err and not (tmp_path / "e" / "champion.pt").exists(), err
 
 
 def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, capsys):
@@ -415,6 +460,19 @@ def test_running_out_of_memory_is_a_message_not_a_traceback(capsys):
         "can't allocate memory" in err, err
 
 
+@pytest.mark.parametrize("args", [
+    ["bench", "--steps", str(2**63 - 1)],  # steps x envs: a tensor size past 64 bits
+    ["bench", "--num-envs", str(2**63 - 1), "--steps", "2"],
+    ["train", "neat", "--envs-per-genome", str(2**63 - 1), "--pop-size", "4", "--generations", "1",
+     "--compile", "off", "--no-progress"],  # genomes x envs
+])
+def test_sizes_past_64_bits_are_out_of_memory_not_a_traceback(args, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(args + ["--json"], capsys)
+    assert code == 1 and out == "" and err.startswith("prosky: error: out of memory ("), err
+    assert "Traceback" not in err and not list(tmp_path.rglob("*")), err
+
+
 @pytest.mark.parametrize("command, target", [
     (["train", "neat", "--generations", "2", "--pop-size", "4", "--compile", "off", "--no-progress"],
      "prosky.train.neat_trainer.NeatTrainer.run"),
@@ -440,6 +498,10 @@ def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):
     ev = last_json(prosky("evaluate", "model", out["champion"], *opts, "--json"))
     assert ev["sum_rate_gbps"] == pytest.approx(out["sum_rate_gbps"], rel=1e-5)
     assert len(ev["rates"]) == 5
+    # without --scenario the stored layout runs; a layout option then says how to ask for another
+    bad = prosky("evaluate", "model", out["champion"], "--layout-seed", "4", check=False)
+    assert bad.returncode == 2 and "argument --layout-seed:" in bad.stderr
+    assert "give --scenario random_layout" in bad.stderr, bad.stderr
 
 
 def test_train_neat_seeds_run_on_past_one_that_stagnates(tmp_path):

@@ -141,10 +141,16 @@ class Config:
     @classmethod
     def from_ini(cls, path: str | os.PathLike[str]) -> Config:
         """Read a neat-python INI file (unchanged) and validate it."""
+        if os.path.isdir(path):
+            raise FileNotFoundError(f"{path} is a folder, not a config file")
         if not os.path.isfile(path):
             raise FileNotFoundError(f"No such config file: {os.path.abspath(path)}")
-        with open(path, encoding="utf-8") as f:
-            return cls.from_string(f.read(), source=str(path))
+        try:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{path} is not a text file ({e.reason} at byte {e.start})") from None
+        return cls.from_string(text, source=str(path))
 
     @classmethod
     def from_string(cls, text: str, source: str = "<string>") -> Config:

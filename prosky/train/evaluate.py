@@ -64,6 +64,9 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
     if trace is not None:
         data = {**out, "scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
                 "se": res.se_trace[:, 0].tolist()}
-        write_text_atomic(trace, json.dumps(data))
+        try:
+            write_text_atomic(trace, json.dumps(data))
+        except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
+            raise ArgumentError(f"trace: cannot write {trace} ({e.strerror or e})") from e
         out["trace"] = str(trace)
     return out

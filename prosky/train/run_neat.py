@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from pathlib import Path
@@ -41,10 +42,36 @@ def compile_mode(option: str, generations: int, checkpoint: dict | None = None) 
     return option == "on" or (option == "auto" and generations >= 50)
 
 
+#: Bytes kept free under the file system's path limit for the names of the files a run writes in its
+#: folder (an event file's name holds the time, the host name and the process id).
+NAME_ROOM = 160
+
+
+def _path_max(path: Path) -> int:
+    """The file system's longest path at `path`'s nearest existing folder (4096 where not reported)."""
+    at = path.absolute()
+    while not os.path.isdir(at) and at != at.parent:
+        at = at.parent
+    try:
+        return os.pathconf(at, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        return 4096
+
+
 def _check_logdir(logdir: Path, resume: str | None) -> None:
-    """A --logdir must not hold another run (its event files would mix with this one's in TensorBoard,
-    its checkpoint and champion would pass for this run's), unless this run resumes that folder's run."""
-    if not logdir.exists():
+    """A --logdir must be a folder name the file system takes, with room for the files inside, and must
+    not hold another run (its event files would mix with this one's in TensorBoard, its checkpoint and
+    champion would pass for this run's), unless this run resumes that folder's run."""
+    try:
+        exists = logdir.exists()
+    except OSError as e:  # a name the file system refuses: a part of it too long, say
+        raise ArgumentError(f"--logdir: cannot use {logdir} ({e.strerror or e})") from e
+    full, path_max = len(os.fsencode(logdir.absolute())), _path_max(logdir)
+    if full + NAME_ROOM > path_max:
+        raise ArgumentError(f"--logdir: {logdir} is {full} bytes long as a full path; the files a run "
+                            f"writes in it need it under {path_max - NAME_ROOM} (the file system's "
+                            f"longest path is {path_max})")
+    if not exists:
         return
     if not logdir.is_dir():
         raise ArgumentError(f"--logdir: {logdir} is a file, not a folder")
@@ -79,9 +106,10 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
             config = config.with_overrides({"NEAT": {"pop_size": args.pop_size}})
         except ValueError as e:
             raise ArgumentError(f"--pop-size: {e}") from e
-    if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:
-        raise ArgumentError(f"--seed: the seeds {args.seed}..{args.seed + args.seeds - 1} must lie in "
-                            f"[0, {MAX_SEED}]")
+    if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:  # --seeds is at fault where --seed fits
+        option = "--seed" if not 0 <= args.seed <= MAX_SEED else "--seeds"
+        raise ArgumentError(f"{option}: the seeds {args.seed}..{args.seed + args.seeds - 1} (--seed "
+                            f"{args.seed}, --seeds {args.seeds}) must lie in [0, {MAX_SEED}]")
     seeds = list(range(args.seed, args.seed + args.seeds))
     logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
     _check_logdir(logdir, args.resume)  # before the seconds the bound, the checkpoint and the trainer take
@@ -166,7 +194,17 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     best, genome = per_seed[best_i], champions[best_i]
     meta = champion_meta(scn, fitness=best["fitness"], seed=best["seed"], generation=best["generations"],
                          sum_rate_gbps=best["sum_rate_gbps"])
-    champion = save_module(compile_genome(genome, config), logdir / "champion.pt", meta)
+    try:
+        champion = save_module(compile_genome(genome, config), logdir / "champion.pt", meta)
+    except ValueError as e:  # the published INI's bounded genes cannot get here: a given INI's can
+        flaw = str(e).removeprefix("module: ")
+        if not (args.config and flaw.startswith("returns non-finite scores")):
+            raise
+        raise ArgumentError(f"--config: the champion's network {flaw} in float32, as champions are "
+                            "saved: the INI lets its genes take values that float32 cannot hold or whose "
+                            "sums overflow it (see the bias, response and weight init_mean, "
+                            "init_stdev, min_value and max_value); no champion was saved, the run's "
+                            f"checkpoint and logs are in {logdir}") from e
     draw_topology(genome, config, logdir / "champion.png", input_names=describe(scn))
     rates = [s["sum_rate_gbps"] for s in per_seed]
     out = {
