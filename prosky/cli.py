@@ -171,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     model.add_argument("champion", help="CHAMPION.pt written by prosky train")
     _common(model, scenario_default=None,
             scenario_help="preset name (reference_code, paper or random_layout) to run the champion on, "
-                          "with the --observation and --obs-state it was trained on (default: its stored "
+                          "with the inputs it was trained on: its --observation layout, showing the same "
+                          "state (before or after each move) as in training (default: its stored "
                           "scenario)")
     model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
 
@@ -200,7 +201,7 @@ def scenario_from_args(args: argparse.Namespace, name: str | None = None, base=N
     hint = ""  # a stored scenario (evaluate model) runs as stored: another layout needs --scenario
     if base is not None:
         hint = (" (the champion's stored layout runs as it is; give --scenario random_layout with "
-                "--num-users and --layout-seed for another)" if base.name == "random_layout"
+                "--num-users and --layout-seed for another)" if base.name.startswith("random_layout")
                 else " (give --scenario random_layout)")
     if args.num_users is not None and not layouts:
         raise CliError("argument --num-users: only the random_layout scenario takes it" + hint)
@@ -237,8 +238,10 @@ def _device(text: str):
 def _check_writable(path: Path, option: str) -> None:
     """CliError naming `option` unless a file can be written at `path` (before any work is done)."""
     try:
-        path.exists()
-    except OSError as e:  # a name the file system refuses: a part of it too long, say
+        os.stat(path)  # (Path.exists() hides these errors from Python 3.14 on)
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    except OSError as e:  # a name the file system refuses (a part of it too long), a folder we may not read
         raise CliError(f"argument {option}: cannot write {path} ({e.strerror or e})") from e
     if path.is_dir():
         raise CliError(f"argument {option}: {path} is a folder; give a file name")
@@ -254,7 +257,7 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     device = _device(args.device)
     if args.what == "model":
-        from .train.evaluate import ScenarioMismatch, evaluate_champion
+        from .train.evaluate import ScenarioMismatch, evaluate_champion, with_champion_inputs
 
         if args.trace is not None:
             _check_writable(Path(args.trace), "--trace")
@@ -265,13 +268,13 @@ def cmd_evaluate(args: argparse.Namespace) -> dict:
         def scenario(stored):
             if not args.scenario:
                 return scenario_from_args(args, base=stored)
-            # another preset, with the champion's input options, so that its inputs mean what they meant
-            # in training (the preset's own layout, where another, has another size and would be refused
-            # as a ScenarioMismatch; another obs_state would feed the same numbers a move apart)
+            # another preset, with the champion's inputs, so that they mean what they meant in training
+            # (the preset's own layout, where another, has another size; another obs_state, or the same
+            # one under another timing, would feed the same numbers a move apart)
+            target = scenario_from_args(args)
             try:
-                return scenario_from_args(args).replace(observation=stored.observation,
-                                                        obs_state=stored.obs_state)
-            except ValueError as e:
+                return with_champion_inputs(target, stored)
+            except ValueError as e:  # a ScenarioMismatch, or the target refusing the champion's inputs
                 raise CliError(f"argument --scenario: {e}") from e
 
         try:

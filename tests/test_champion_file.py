@@ -61,3 +61,23 @@ def test_a_module_that_does_not_fit_the_meta_is_refused(tmp_path, module, flaw):
         save_module(module, tmp_path / "champion.pt", _meta())
     assert flaw in str(e.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_another_preset_gets_the_inputs_the_champion_trained_on():
+    """with_champion_inputs keeps the layout, and picks the obs_state that shows the same state (before or
+    after each move) under the target's timing; a target that cannot show it is a ScenarioMismatch."""
+    from prosky.train.evaluate import ScenarioMismatch, with_champion_inputs
+
+    published = presets.reference_code()  # pre_move, rates: the state before each move
+    assert published.observes_before_move and not presets.paper().observes_before_move
+    same = with_champion_inputs(presets.reference_code(power_dbm=30.0), published)
+    assert (same.observation, same.obs_state, same.power_dbm) == ("reference_code", "rates", 30.0)
+    with pytest.raises(ScenarioMismatch, match="trained on the state before it"):
+        with_champion_inputs(presets.paper(), published)
+    # the state after each move: 'current' under pre_move, 'rates' (the same state) under post_move
+    after = with_champion_inputs(presets.paper(), published.replace(obs_state="current"))
+    assert (after.observation, after.obs_state, after.timing) == ("reference_code", "current", "post_move")
+    assert not after.observes_before_move
+    back = with_champion_inputs(presets.reference_code(), presets.paper())
+    assert (back.observation, back.obs_state, back.timing) == ("paper", "current", "pre_move")
+    assert not back.observes_before_move

@@ -179,14 +179,15 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
 def test_a_logdir_without_room_for_its_files_is_refused_before_any_folder_is_made(tmp_path, capsys):
     """Each part of the name fits the file system's limit, the whole path too, but not with the event
     file's name inside: refused, naming --logdir, with no chain of empty folders left behind."""
-    from prosky.train.run_neat import NAME_ROOM
+    from prosky.train.run_neat import NAME_ROOM, _path_max
 
-    parts, room = [], 4096 - 30 - len(str(tmp_path))  # 30 bytes short of the limit: no room for the files
+    limit = _path_max(tmp_path)
+    parts, room = [], limit - 30 - len(str(tmp_path))  # 30 bytes short of the limit: no room for the files
     while room > 1:
         parts.append("d" * min(200, room - 1))
         room -= len(parts[-1]) + 1
     deep = tmp_path.joinpath(*parts)
-    assert 4096 - 31 <= len(str(deep)) < 4096 - 29 and len(str(deep)) + NAME_ROOM > 4096
+    assert limit - 31 <= len(str(deep)) < limit - 29 and len(str(deep)) + NAME_ROOM > limit
     code, out, err = run_main(["train", "neat", "--generations", "1", "--pop-size", "4", "--compile", "off",
                                "--no-progress", "--logdir", str(deep)], capsys)
     assert code == 2 and "error: argument --logdir: " in err and "the files a run writes in it" in err, err
@@ -264,17 +265,14 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     # the same champion on another power level still runs and reports the override
     ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
     assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]
-    # on another preset's physics the champion keeps the inputs it was trained on (paper's own are 17)
-    ev3 = last_json(prosky("evaluate", "model", str(champion), "--scenario", "paper", "--json"))
-    assert ev3["scenario"] == "paper" and ev3["observation"] == "reference_code"
-    # a scenario of another size (6 users: 16 inputs, 64 actions) is refused, naming --scenario
-    bad = prosky("evaluate", "model", str(champion), "--scenario", "random_layout", "--num-users", "6",
-                 check=False)
-    assert bad.returncode == 2 and "--scenario" in bad.stderr and "obs_dim 16 / 64" in bad.stderr
+    # paper's timing shows the state after each move, never the one before it this champion saw
+    bad = prosky("evaluate", "model", str(champion), "--scenario", "paper", check=False)
+    assert bad.returncode == 2 and "argument --scenario: " in bad.stderr, bad.stderr
+    assert "trained on the state before it" in bad.stderr, bad.stderr
     assert oct(champion.stat().st_mode & 0o777) != oct(0o600), "champion should not be owner-only"
 
 
-def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_path, capsys):
+def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_path, capsys, monkeypatch):
     import warnings
 
     import torch
@@ -334,6 +332,20 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
     code, out, err = run_main(["evaluate", "model", str(damaged), "--json"], capsys)
     assert code == 2 and "error: argument champion: " in err and "contradicts itself: its scenario has " \
         "n_actions 32, its 'actions' says 31" in err, err
+    # a trace the file system refuses once the episode ran names --trace (exit 2); a full disk is the
+    # disk's failure (exit 1)
+    import errno
+
+    for number, status in ((errno.EACCES, 2), (errno.ENOSPC, 1)):
+        def refuse(*args, number=number, **kwargs):
+            raise OSError(number, os.strerror(number))
+
+        monkeypatch.setattr("prosky.train.evaluate.write_text_atomic", refuse)
+        code, out, err = run_main(["evaluate", "model", champion, "--trace", str(tmp_path / "t.json")],
+                                  capsys)
+        assert code == status and os.strerror(number) in err, err
+        assert ("error: argument --trace: cannot write " in err) == (status == 2), err
+    monkeypatch.undo()
     # the trace may not replace the champion it traces
     code, out, err = run_main(["evaluate", "model", champion, "--trace", champion], capsys)
     assert code == 2 and "error: argument --trace: " in err and "is the champion file itself" in err, err
@@ -383,7 +395,7 @@ def test_config_flaws_name_the_option_that_holds_them(tmp_path, capsys):
     binary = tmp_path / "binary.ini"
     binary.write_bytes(bytes(range(256)))
     code, out, err = run_main([*tiny, "--config", str(binary), "--logdir", str(tmp_path / "d")], capsys)
-    assert code == 2 and f"error: argument --config: {binary} is not a text file" in err, err
+    assert code == 2 and f"error: argument --config: {binary} is not UTF-8 text" in err, err
     # values float32 cannot hold: the networks' scores overflow, and no champion can be saved
     huge = _ini(tmp_path, "huge.ini", {"bias_init_mean": "1e300", "bias_max_value": "1e300"})
     code, out, err = run_main([*tiny, "--config", huge, "--pop-size", "4", "--generations", "1",
@@ -501,7 +513,8 @@ def test_random_layout_champion_evaluates_with_the_same_options(tmp_path):
     # without --scenario the stored layout runs; a layout option then says how to ask for another
     bad = prosky("evaluate", "model", out["champion"], "--layout-seed", "4", check=False)
     assert bad.returncode == 2 and "argument --layout-seed:" in bad.stderr
-    assert "give --scenario random_layout" in bad.stderr, bad.stderr
+    assert "the champion's stored layout runs as it is; give --scenario random_layout" in bad.stderr, \
+        bad.stderr
 
 
 def test_train_neat_seeds_run_on_past_one_that_stagnates(tmp_path):

@@ -640,6 +640,18 @@ def test_cli_obs_state_option(tmp_path, capsys):
     assert json.loads(trace.read_text())["scenario"]["obs_state"] == "current"
     assert on_preset["obs_state"] == evaluated["obs_state"] == "current"
     assert on_preset["sum_rate_gbps"] == evaluated["sum_rate_gbps"]
+    # on paper's physics (post_move: the state after each move is what it shows) with its raw inputs
+    assert main(["evaluate", "model", str(logdir / "champion.pt"), "--scenario", "paper", "--trace",
+                 str(trace), "--json"]) == 0
+    on_paper = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert on_paper["scenario"] == "paper" and on_paper["observation"] == "reference_code"
+    assert json.loads(trace.read_text())["scenario"]["timing"] == "post_move"
+    # a scenario of another size (6 users: 16 inputs, 64 actions) is refused, naming --scenario
+    with pytest.raises(SystemExit) as e:
+        main(["evaluate", "model", str(logdir / "champion.pt"), "--scenario", "random_layout",
+              "--num-users", "6"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "argument --scenario: " in err and "obs_dim 16 / 64" in err, err
     with pytest.raises(SystemExit) as e:
         main(["train", "neat", "--obs-state", "later", "--logdir", str(tmp_path / "bad")])
     assert e.value.code == 2 and "--obs-state" in capsys.readouterr().err

@@ -149,7 +149,7 @@ class Config:
             with open(path, encoding="utf-8") as f:
                 text = f.read()
         except UnicodeDecodeError as e:
-            raise ValueError(f"{path} is not a text file ({e.reason} at byte {e.start})") from None
+            raise ValueError(f"{path} is not UTF-8 text ({e.reason} at byte {e.start})") from None
         return cls.from_string(text, source=str(path))
 
     @classmethod

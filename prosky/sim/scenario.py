@@ -143,6 +143,12 @@ class Scenario:
         return 8 * 2**self.num_pairs
 
     @property
+    def observes_before_move(self) -> bool:
+        """Whether a step's observation shows the state before that step's move ('pre_move' timing with
+        obs_state 'rates', as the published code), rather than the state after it."""
+        return self.timing == "pre_move" and self.obs_state == "rates"
+
+    @property
     def power_w(self) -> float:
         """P_T in watts."""
         return 10.0 ** ((self.power_dbm - 30.0) / 10.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -18,6 +19,24 @@ from .champion import load_champion, scores_flaw
 
 class ScenarioMismatch(ValueError):
     """The chosen scenario's observation or action count differs from the champion's."""
+
+
+def with_champion_inputs(target: Scenario, stored: Scenario) -> Scenario:
+    """`target` (another preset to run a champion on) with the inputs the champion trained on in
+    `stored`: its observation layout, and the obs_state under which `target`'s observation shows the same
+    state, the one before each move or the one after it (the same name means another state under another
+    timing). A ScenarioMismatch where `target`'s timing cannot show the state before each move, which a
+    champion of the published code's observation saw."""
+    if target.timing == stored.timing:
+        obs_state = stored.obs_state
+    elif stored.observes_before_move:
+        raise ScenarioMismatch(
+            f"scenario {target.name!r} has timing {target.timing!r}: its observations show the state after "
+            "each move, but the champion was trained on the state before it (timing 'pre_move', obs_state "
+            "'rates')")
+    else:
+        obs_state = "current"  # the state after the move, under either timing
+    return target.replace(observation=stored.observation, obs_state=obs_state)
 
 
 def champion_policy(module: torch.nn.Module):
@@ -67,6 +86,8 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
         try:
             write_text_atomic(trace, json.dumps(data))
         except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
+            if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):  # the disk's failure, not the argument's
+                raise
             raise ArgumentError(f"trace: cannot write {trace} ({e.strerror or e})") from e
         out["trace"] = str(trace)
     return out

@@ -53,9 +53,10 @@ def _path_max(path: Path) -> int:
     while not os.path.isdir(at) and at != at.parent:
         at = at.parent
     try:
-        return os.pathconf(at, "PC_PATH_MAX")
+        limit = os.pathconf(at, "PC_PATH_MAX")
     except (OSError, ValueError):
         return 4096
+    return limit if limit > 0 else 4096  # -1: no limit reported
 
 
 def _check_logdir(logdir: Path, resume: str | None) -> None:
@@ -63,13 +64,16 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
     not hold another run (its event files would mix with this one's in TensorBoard, its checkpoint and
     champion would pass for this run's), unless this run resumes that folder's run."""
     try:
-        exists = logdir.exists()
-    except OSError as e:  # a name the file system refuses: a part of it too long, say
+        os.stat(logdir)  # (Path.exists() hides these errors from Python 3.14 on)
+        exists = True
+    except (FileNotFoundError, NotADirectoryError):
+        exists = False
+    except OSError as e:  # a name the file system refuses (a part of it too long), a folder we may not read
         raise ArgumentError(f"--logdir: cannot use {logdir} ({e.strerror or e})") from e
     full, path_max = len(os.fsencode(logdir.absolute())), _path_max(logdir)
     if full + NAME_ROOM > path_max:
         raise ArgumentError(f"--logdir: {logdir} is {full} bytes long as a full path; the files a run "
-                            f"writes in it need it under {path_max - NAME_ROOM} (the file system's "
+                            f"writes in it need it at most {path_max - NAME_ROOM} (the file system's "
                             f"longest path is {path_max})")
     if not exists:
         return
