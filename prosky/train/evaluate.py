@@ -18,7 +18,8 @@ from .champion import load_champion, scores_flaw
 
 
 class ScenarioMismatch(ValueError):
-    """The chosen scenario's observation or action count differs from the champion's."""
+    """The chosen scenario's observation or action count differs from the champion's, or its timing
+    cannot show the state the champion's inputs showed in training."""
 
 
 def with_champion_inputs(target: Scenario, stored: Scenario) -> Scenario:
