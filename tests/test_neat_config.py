@@ -148,6 +148,18 @@ BROKEN = [
      "DefaultReproduction", "survival_threshold", "(0, 1]"),
     ("duplicate key", lambda t: t.replace("[DefaultReproduction]\n", "[DefaultReproduction]\nelitism = 1\n"),
      "DefaultReproduction", "elitism", "twice"),
+    ("infinite init mean, infinite bound",
+     lambda t: _edit(_edit(t, "weight_init_mean", "weight_init_mean = inf"), "weight_max_value",
+                     "weight_max_value = inf"),
+     "DefaultGenome", "weight_init_mean", "finite where weight_min_value or weight_max_value is infinite"),
+    ("infinite init stdev, infinite bound",
+     lambda t: _edit(_edit(t, "bias_init_stdev", "bias_init_stdev = inf"), "bias_min_value",
+                     "bias_min_value = -inf"),
+     "DefaultGenome", "bias_init_stdev", "finite"),
+    ("infinite mutate power, infinite bound",
+     lambda t: _edit(_edit(t, "response_mutate_power", "response_mutate_power = inf"), "response_max_value",
+                     "response_max_value = inf"),
+     "DefaultGenome", "response_mutate_power", "finite"),
     ("disable prob > 1",
      lambda t: t.replace("[DefaultGenome]\n", "[DefaultGenome]\nenabled_crossover_disable_prob = 2\n"),
      "DefaultGenome", "enabled_crossover_disable_prob", "[0, 1]"),
@@ -172,6 +184,15 @@ def test_missing_and_unknown_sections(tmp_path):
         _load_text(tmp_path, text + "\n[DefaultGenomes]\nx = 1\n")
     with pytest.raises(FileNotFoundError):
         Config.from_ini(tmp_path / "nope.ini")
+
+
+def test_an_infinite_init_mean_within_finite_bounds_is_clamped_as_in_neat_python(tmp_path):
+    """neat-python accepts weight_init_mean = inf and clamps every new weight to weight_max_value."""
+    from prosky.neat import Population
+
+    cfg = _load_text(tmp_path, _edit(_published_text(), "weight_init_mean", "weight_init_mean = inf"))
+    genome = next(iter(Population(cfg, seed=0).population.values()))
+    assert {c.weight for c in genome.connections.values()} == {cfg.genome.weight_max_value}
 
 
 def test_optional_keys_take_neat_python_defaults(tmp_path):

@@ -224,6 +224,11 @@ class GenomeConfig:
         for a in FLOAT_ATTRS:
             lo, hi = getattr(self, f"{a}_min_value"), getattr(self, f"{a}_max_value")
             _check(lo <= hi, s, f"{a}_max_value", f"must be >= {a}_min_value ({lo})", hi)
+            if not (math.isfinite(lo) and math.isfinite(hi)):  # within finite bounds neat-python clamps
+                for k in (f"{a}_init_mean", f"{a}_init_stdev", f"{a}_mutate_power"):
+                    v = getattr(self, k)
+                    _check(math.isfinite(v), s, k, f"must be finite where {a}_min_value or {a}_max_value "
+                           "is infinite (it would draw infinite or NaN genes)", v)
             for k in (f"{a}_init_stdev", f"{a}_mutate_power"):
                 _check(getattr(self, k) >= 0, s, k, "must be >= 0", getattr(self, k))
             kind = getattr(self, f"{a}_init_type").lower()
