@@ -279,3 +279,11 @@ def test_compile_population_stays_the_function_once_the_trainer_is_imported():
             "from prosky.neat import compile_population\n"
             "assert callable(compile_population) and compile_population.__name__ == 'compile_population'")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
+
+
+def test_population_module_refuses_a_non_float_dtype():
+    cfg = make_config()
+    genomes = random_genomes(cfg, 3, seed=0)
+    for dtype in (torch.int64, torch.bool):
+        with pytest.raises(ValueError, match="dtype: must be a floating-point dtype"):
+            compile_population(genomes, cfg, dtype=dtype)

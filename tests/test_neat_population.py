@@ -64,6 +64,22 @@ def test_bad_fitness_raises_naming_the_genome():
     assert all(g.fitness is None for g in genomes)  # nothing recorded
     with pytest.raises(ValueError, match="9 fitnesses for 10 genomes"):
         pop.tell([1.0] * 9)
+    # neat-python's habit of a {key: fitness} mapping would read the keys as fitnesses: refused, as are
+    # things that are no sequence
+    for bad, words in (({g.key: 1.0 for g in genomes}, "a mapping"), (None, "NoneType"), (1.0, "float"),
+                       ((1.0 for _ in genomes), "generator")):
+        with pytest.raises(TypeError, match=f"fitnesses: expected a sequence of 10 numbers .*{words}"):
+            pop.tell(bad)
+    assert all(g.fitness is None for g in genomes)
+
+
+def test_the_table_engine_checks_fitnesses_as_the_object_engine():
+    from prosky.neat.tables import TablePopulation
+
+    pop = TablePopulation(xor_config(pop_size=10), seed=0)
+    rows = pop.ask()
+    with pytest.raises(TypeError, match="fitnesses: expected a sequence of 10 numbers .*a mapping"):
+        pop.tell({int(k): 1.0 for k in rows.keys})
 
 
 @pytest.mark.parametrize("criterion,fits,done", [

@@ -39,6 +39,25 @@ def test_shapes_dtypes_and_truncation(B: int, preset: str) -> None:
     env.step(torch.zeros(B, dtype=torch.long))
 
 
+@pytest.mark.parametrize("preset", ["reference_code", "paper"])
+def test_info_tensors_are_copies_not_the_env_state(preset: str) -> None:
+    """Editing reset's or step's info in place does not move the simulation (post_move's position is the
+    state's own tensor)."""
+    scn = getattr(presets, preset)(num_steps=4)
+    a, b = UavNomaEnv(scn, num_envs=2, seed=0), UavNomaEnv(scn, num_envs=2, seed=0)
+    act = torch.tensor([3, 17])
+    for env in (a, b):
+        _, info = env.reset()
+        if env is a:
+            info["position"].add_(7.0), info["alpha"].mul_(0.0)
+        _, _, _, _, info = env.step(act)
+        if env is a:
+            info["position"].add_(7.0), info["alpha"].mul_(0.0)
+    ra, rb = a.step(act)[1], b.step(act)[1]
+    assert torch.equal(ra, rb)
+    assert torch.equal(a.pos, b.pos)
+
+
 def test_step_before_reset_raises() -> None:
     env = UavNomaEnv(presets.paper(), num_envs=2)
     with pytest.raises(RuntimeError, match="reset"):

@@ -403,6 +403,7 @@ def test_trainer_arguments_are_checked_by_name():
     for kwargs, message in (({"seeds": [0, 0]}, "seeds: must differ"),
                             ({"seeds": []}, "seeds: must be one or"),
                             ({"seeds": ["a"]}, "seeds: must be one or"),
+                            ({"seeds": 0}, "seeds: must be one or"),
                             ({"seeds": [0], "envs_per_genome": 0}, "envs_per_genome: must be an integer"),
                             ({"seeds": [0], "layouts": [[0.0, 0.0]]}, "layouts: must be a tensor")):
         with pytest.raises(ValueError, match=message):

@@ -155,6 +155,9 @@ class PopulationModule(nn.Module):
                  min_depth: int = 2, dtype: torch.dtype = torch.float32,
                  device: torch.device | str | None = None, population: int | None = None) -> None:
         super().__init__()
+        if not isinstance(dtype, torch.dtype) or not dtype.is_floating_point:
+            raise ValueError(f"dtype: must be a floating-point dtype (the networks' weights and outputs), "
+                             f"got {dtype!r}")
         gc = genome_config(config)
         self.input_keys, self.output_keys = list(gc.input_keys), list(gc.output_keys)
         self.num_inputs, self.num_outputs = len(self.input_keys), len(self.output_keys)

@@ -15,7 +15,7 @@ import gc
 import math
 import os
 import random
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence, Sized
 from contextlib import contextmanager
 
 from prosky.neat.config import Config
@@ -50,7 +50,14 @@ def _gc_paused() -> Iterator[None]:
 
 
 def checked_fitnesses(keys: Sequence[int], fitnesses: Sequence[float]) -> list[float]:
-    """The fitnesses as floats, one per genome key; a clear error for a wrong count or a bad value."""
+    """The fitnesses as floats, one per genome key; a clear error for a wrong count or a bad value, or
+    for what is no sequence (a {key: fitness} mapping would otherwise read as its keys)."""
+    if isinstance(fitnesses, (Mapping, str, bytes)) or not isinstance(fitnesses, Sized) or \
+            not hasattr(fitnesses, "__getitem__"):
+        what = "a mapping" if isinstance(fitnesses, Mapping) else type(fitnesses).__name__
+        raise TypeError(f"fitnesses: expected a sequence of {len(keys)} numbers aligned with ask(), got "
+                        f"{what}" + (" (pass [mapping[k] for k in the keys of ask()'s genomes])"
+                                     if isinstance(fitnesses, Mapping) else ""))
     if len(fitnesses) != len(keys):
         raise ValueError(f"got {len(fitnesses)} fitnesses for {len(keys)} genomes")
     values = []

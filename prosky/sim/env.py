@@ -155,7 +155,7 @@ class UavNomaEnv:
         self._alpha = user_shares(self.share, self.clusters, self.num_users)  # [B, U]
         obs = observe(self.scenario, ObsInput(self.pos, self.share, self.users, gain, self._alpha,
                                               self._state))
-        return obs, {"position": self.pos.clone(), "alpha": self._alpha}
+        return obs, {"position": self.pos.clone(), "alpha": self._alpha.clone()}
 
     def _check(self, actions: torch.Tensor) -> torch.Tensor:
         if not isinstance(actions, torch.Tensor):
@@ -193,7 +193,9 @@ class UavNomaEnv:
         self._needs_reset = done
         terminated = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         truncated = torch.full((self.num_envs,), done, dtype=torch.bool, device=self.device)
-        info = {"se": out.se, "position": out.rate_pos, "alpha": out.alpha, "gain": out.gain, "t": self.t}
+        # copies: under post_move the position is the state's own tensor, and the shares are always
+        info = {"se": out.se, "position": out.rate_pos.clone(), "alpha": out.alpha.clone(), "gain": out.gain,
+                "t": self.t}
         return out.obs, out.reward, terminated, truncated, info
 
     def functional(self):

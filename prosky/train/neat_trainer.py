@@ -78,7 +78,11 @@ class NeatTrainer:
                  processes: int | None = None) -> None:
         if engine not in ENGINES:
             raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
-        seeds = list(seeds)
+        try:
+            seeds = list(seeds)
+        except TypeError:
+            raise ValueError(f"seeds: must be one or more integers >= 0 (a list), got {seeds!r}") from None
+
         def seed_ok(s) -> bool:
             return isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0
 
