@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ArgumentError
+from .errors import MAX_SEED, ArgumentError  # MAX_SEED: --seed, --seeds' last, --layout-seed
 
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
@@ -50,11 +50,6 @@ def finite_float(text: str) -> float:
 #: Largest count (generations, genomes, envs, steps, ...): torch's and numpy's sizes take 64 bits, and a
 #: count past them fails deep inside either with an overflow instead of a message.
 MAX_COUNT = 2**63 - 1
-
-#: Largest seed (--seed, with --seeds the last population's; --layout-seed): numpy's and torch's
-#: generators take 64 bits.
-MAX_SEED = 2**63 - 1
-
 
 def int_at_least(low: int):
     """argparse type: an integer in [low, MAX_COUNT]."""

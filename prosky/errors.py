@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 
 class ArgumentError(ValueError):
     """A value given for a named argument breaks a rule.
@@ -17,10 +19,32 @@ class MissingFileError(ArgumentError, FileNotFoundError):
     """A file a named argument points to is not there (also a FileNotFoundError)."""
 
 
+#: Largest seed numpy's and torch's generators take (64 bits).
+MAX_SEED = 2**63 - 1
+
+
+def as_integer(value: object) -> int | None:
+    """``value`` as an int where it is an integer (an int or a numpy integer, not a bool), else None."""
+    if isinstance(value, bool):
+        return None
+    try:
+        return operator.index(value)
+    except TypeError:
+        return None
+
+
 def check_count(name: str, value: object, low: int = 1, or_none: bool = False) -> None:
-    """A ValueError "NAME: must be an integer >= LOW[ or None], got VALUE" unless ``value`` is an int (not a
-    bool) of at least ``low``, or None where ``or_none``."""
+    """A ValueError "NAME: must be an integer >= LOW[ or None], got VALUE" unless ``value`` is an integer
+    (an int or a numpy integer, not a bool) of at least ``low``, or None where ``or_none``."""
     if or_none and value is None:
         return
-    if not isinstance(value, int) or isinstance(value, bool) or value < low:
+    v = as_integer(value)
+    if v is None or v < low:
         raise ValueError(f"{name}: must be an integer >= {low}{' or None' if or_none else ''}, got {value!r}")
+
+
+def check_seed(name: str, value: object) -> None:
+    """A ValueError naming ``name`` unless ``value`` is None or an integer in [0, MAX_SEED]."""
+    v = as_integer(value)
+    if value is not None and (v is None or not 0 <= v <= MAX_SEED):
+        raise ValueError(f"{name}: must be None or an integer in [0, 2^63 - 1], got {value!r}")

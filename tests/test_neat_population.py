@@ -73,6 +73,32 @@ def test_bad_fitness_raises_naming_the_genome():
     assert all(g.fitness is None for g in genomes)
 
 
+@pytest.mark.parametrize("engine", ["objects", "tables"])
+def test_config_and_seed_are_checked_by_name(engine, tmp_path):
+    import numpy as np
+
+    from prosky.neat.tables import TablePopulation
+
+    cls = Population if engine == "objects" else TablePopulation
+    cfg = xor_config(pop_size=10)
+    with pytest.raises(TypeError, match="config: expected a prosky.neat.Config"):
+        cls("config.ini")
+    for bad in (-1, 1.5, "abc", True, 2**63):
+        with pytest.raises(ValueError, match="seed: must be None or an integer"):
+            cls(cfg, seed=bad)
+    assert cls(cfg, seed=np.int64(3)).seed == 3
+    # a checkpoint into a folder not there yet, and a file that is none
+    pop = cls(cfg, seed=0)
+    pop.save(tmp_path / "new" / "ck.pkl")
+    assert cls.restore(tmp_path / "new" / "ck.pkl").seed == 0
+    junk = tmp_path / "junk.pkl"
+    junk.write_text("not a pickle")
+    with pytest.raises(ValueError, match="is not a prosky NEAT checkpoint"):
+        cls.restore(junk)
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        pop.save(tmp_path)
+
+
 def test_the_table_engine_checks_fitnesses_as_the_object_engine():
     from prosky.neat.tables import TablePopulation
 

@@ -58,6 +58,17 @@ def test_info_tensors_are_copies_not_the_env_state(preset: str) -> None:
     assert torch.equal(a.pos, b.pos)
 
 
+def test_seeds_are_checked_at_reset_as_at_construction() -> None:
+    import numpy as np
+
+    env = UavNomaEnv(presets.reference_code(num_steps=2), num_envs=2, seed=np.int64(1))
+    for bad in (1.7, -1, "a", True):
+        with pytest.raises(ValueError, match="seed: must be None or an integer"):
+            env.reset(seed=bad)
+    env.reset(seed=np.int64(2))
+    assert UavNomaEnv(presets.reference_code(), num_envs=np.int64(2)).num_envs == 2
+
+
 def test_step_before_reset_raises() -> None:
     env = UavNomaEnv(presets.paper(), num_envs=2)
     with pytest.raises(RuntimeError, match="reset"):

@@ -404,10 +404,19 @@ def test_trainer_arguments_are_checked_by_name():
                             ({"seeds": []}, "seeds: must be one or"),
                             ({"seeds": ["a"]}, "seeds: must be one or"),
                             ({"seeds": 0}, "seeds: must be one or"),
+                            ({"seeds": [0], "bound_gbps": float("nan")}, "bound_gbps: must be None or"),
+                            ({"seeds": [0], "bound_gbps": -1.0}, "bound_gbps: must be None or"),
+                            ({"seeds": [0], "envs_per_genome": 2, "layouts": torch.zeros(2, 3, 2)},
+                             r"layouts: must have shape \[2, 4, 2\]"),
+                            ({"seeds": [0], "layouts": torch.tensor(1.0)}, r"layouts: must have shape"),
                             ({"seeds": [0], "envs_per_genome": 0}, "envs_per_genome: must be an integer"),
                             ({"seeds": [0], "layouts": [[0.0, 0.0]]}, "layouts: must be a tensor")):
         with pytest.raises(ValueError, match=message):
             NeatTrainer(scn, cfg, **kwargs)
+    with pytest.raises(TypeError, match="scenario: expected a prosky.sim.Scenario"):
+        NeatTrainer(scn.to_dict(), cfg, [0])
+    with pytest.raises(TypeError, match="config: expected a prosky.neat.Config"):
+        NeatTrainer(scn, "prosky-published.ini", [0])
     six = presets.random_layout(num_users=6, num_steps=5)
     with pytest.raises(ValueError, match="config: its genomes have 11 inputs and 32 outputs, the scenario"):
         NeatTrainer(six, cfg, [0])

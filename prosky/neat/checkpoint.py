@@ -21,7 +21,10 @@ FORMAT = "prosky.neat.checkpoint/1"
 def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> None:
     """Pickle ``population`` to a temp file in path's folder, fsync, then os.replace onto path."""
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path} is a folder; give the checkpoint a file name")
     folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)  # as NeatTrainer.save and save_module do
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".ckpt", dir=folder)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -38,7 +41,11 @@ def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> Non
 def load_checkpoint(path: str | os.PathLike[str]) -> Population:
     """The Population stored by ``save_checkpoint``."""
     with open(path, "rb") as f:
-        data = pickle.load(f)
+        try:
+            data = pickle.load(f)
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as e:  # no pickle, or a cut one
+            raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): "
+                             f"{e.__class__.__name__}: {e}") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT})")
     return data["population"]

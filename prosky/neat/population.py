@@ -18,6 +18,7 @@ import random
 from collections.abc import Callable, Iterator, Mapping, Sequence, Sized
 from contextlib import contextmanager
 
+from prosky.errors import check_seed
 from prosky.neat.config import Config
 from prosky.neat.genome import Genome
 from prosky.neat.innovation import InnovationTracker
@@ -70,6 +71,18 @@ def checked_fitnesses(keys: Sequence[int], fitnesses: Sequence[float]) -> list[f
             raise ValueError(f"fitness of genome {key} is {v!r}; fitness must be finite")
         values.append(v)
     return values
+
+
+def checked_start(config: Config, seed: int | None) -> int:
+    """The seed a population starts from (``seed``, else ``config.neat.seed``, else 0); a TypeError naming
+    ``config`` unless it is a Config, a ValueError naming ``seed`` unless that is None or in [0, 2^63-1]."""
+    if not isinstance(config, Config):
+        raise TypeError(f"config: expected a prosky.neat.Config (Config.from_ini(path) reads an INI file), "
+                        f"got {type(config).__name__}")
+    check_seed("seed", seed)
+    if seed is None:
+        return config.neat.seed if config.neat.seed is not None else 0
+    return int(seed)
 
 
 class CompleteExtinctionException(Exception):
@@ -136,8 +149,7 @@ class Population(AskTellLoop):
 
     def __init__(self, config: Config, seed: int | None = None) -> None:
         """A fresh generation 0; seed falls back to ``config.neat.seed``, then 0."""
-        if seed is None:
-            seed = config.neat.seed if config.neat.seed is not None else 0
+        seed = checked_start(config, seed)
         self.config = config
         self.seed = seed
         self.rng = random.Random(seed)

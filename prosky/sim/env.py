@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numpy as np
 import torch
 
 from ..devices import checked_device
-from ..errors import check_count
+from ..errors import check_count, check_seed
 from .actions import action_table
 from .channel import path_gain
 from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
@@ -78,9 +77,7 @@ class UavNomaEnv:
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario: must be a Scenario (see prosky.sim.presets), got "
                              f"{type(scenario).__name__}")
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool)
-                                 or not 0 <= seed < 2**63):
-            raise ValueError(f"seed: must be None or an integer in [0, 2^63 - 1], got {seed!r}")
+        check_seed("seed", seed)
         self.scenario = scenario
         self.num_envs = num_envs
         self.device = checked_device(device)
@@ -142,6 +139,7 @@ class UavNomaEnv:
 
     def reset(self, seed: int | None = None, users: torch.Tensor | None = None):
         """Start every env's episode; returns (obs [B, obs_dim], info)."""
+        check_seed("seed", seed)
         if seed is not None:
             self.generator.manual_seed(int(seed))
         if users is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import math
 import pickle
 import time
 from pathlib import Path
@@ -76,6 +77,12 @@ class NeatTrainer:
                  reporters: list[TrainingReporter] | None = None,
                  layouts: torch.Tensor | None = None, engine: str = "tables",
                  processes: int | None = None) -> None:
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario: expected a prosky.sim.Scenario (presets.get(name), "
+                            f"Scenario.from_dict(d)), got {type(scenario).__name__}")
+        if not isinstance(config, Config):
+            raise TypeError(f"config: expected a prosky.neat.Config (neat_config_for(scenario, ini) sizes an "
+                            f"INI to the scenario), got {type(config).__name__}")
         if engine not in ENGINES:
             raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
         try:
@@ -107,15 +114,21 @@ class NeatTrainer:
         n_genomes = self.pop_size * len(self.seeds)
         users = None
         if layouts is not None:  # env g * E + e of every genome g sees layout e
-            if layouts.shape[0] != envs_per_genome:
-                raise ValueError(f"layouts: need {envs_per_genome} (one per env of a genome), "
-                                 f"got {layouts.shape[0]}")
+            want = [envs_per_genome, scenario.num_users, 2]
+            if list(layouts.shape) != want:
+                raise ValueError(f"layouts: must have shape {want} (one layout of the scenario's "
+                                 f"{scenario.num_users} users per env of a genome), got "
+                                 f"{list(layouts.shape)}")
             users = layouts.repeat(n_genomes, 1, 1)  # [N * E, U, 2]
         self.layouts = layouts
         self.env = UavNomaEnv(scenario, num_envs=n_genomes * envs_per_genome, device=device,
                               seed=self.seeds[0], users=users)
         self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile,
                                              processes=processes)
+        if bound_gbps is not None and not (isinstance(bound_gbps, (int, float)) and math.isfinite(bound_gbps)
+                                           and bound_gbps > 0):
+            raise ValueError(f"bound_gbps: must be None or a finite number > 0 (the episode bound that "
+                             f"charts/fraction_of_bound divides by), got {bound_gbps!r}")
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
         self.env_steps = 0

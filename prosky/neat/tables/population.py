@@ -30,6 +30,7 @@ from prosky.neat.population import (
     AskTellLoop,
     CompleteExtinctionException,
     checked_fitnesses,
+    checked_start,
 )
 from prosky.neat.reporting import ReporterSet
 from prosky.neat.reproduction import species_spawns
@@ -144,8 +145,7 @@ class TablePopulation(AskTellLoop):
 
     def __init__(self, config: Config, seed: int | None = None) -> None:
         """A fresh generation 0; seed falls back to ``config.neat.seed``, then 0."""
-        if seed is None:
-            seed = config.neat.seed if config.neat.seed is not None else 0
+        seed = checked_start(config, seed)
         self.config, self.seed = config, seed
         self.rng = np.random.default_rng(seed)
         self.reporters = ReporterSet()
