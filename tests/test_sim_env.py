@@ -67,6 +67,11 @@ def test_seeds_are_checked_at_reset_as_at_construction() -> None:
             env.reset(seed=bad)
     env.reset(seed=np.int64(2))
     assert UavNomaEnv(presets.reference_code(), num_envs=np.int64(2)).num_envs == 2
+    # a random layout is reproducible: its seed is an integer, not None (a new draw each call)
+    for bad in (None, 1.5, "abc", -1):
+        with pytest.raises(ValueError, match="seed: must be an integer in"):
+            presets.random_layout(seed=bad)
+    assert presets.random_layout(seed=np.int64(3)).users == presets.random_layout(seed=3).users
 
 
 def test_step_before_reset_raises() -> None:

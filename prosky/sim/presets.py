@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import torch
 
-from ..errors import check_count
+from ..errors import MAX_SEED, as_integer, check_count
 from .scenario import Scenario
 
 #: Users of the published code on its 0..99 integer grid.
@@ -50,6 +50,8 @@ def random_layout(seed: int = 0, num_users: int = 4, base: str = "paper", **over
     """`num_users` users drawn uniformly over the area of preset `base` with a seeded RNG; `overrides`
     change other fields of the base (the area included: the users are drawn over the changed one)."""
     check_count("num_users", num_users)
+    if as_integer(seed) is None or not 0 <= as_integer(seed) <= MAX_SEED:  # None too: a layout reproduces
+        raise ValueError(f"seed: must be an integer in [0, 2^63 - 1], got {seed!r}")
     if "users" in overrides:
         raise ValueError("users: random_layout draws them; give num_users and seed instead")
     scn = get(base)
@@ -58,6 +60,7 @@ def random_layout(seed: int = 0, num_users: int = 4, base: str = "paper", **over
     numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi))
     mid = (lo + hi) / 2 if numbers else lo  # a non-number is named by the replace below
     scn = scn.replace(**overrides, users=((mid, mid),) * len(scn.users))
+    seed = int(seed)
     rng = random.Random(seed)
     if scn.distance == "reference_code":  # the published code lives on an integer grid
         users = tuple((float(rng.randint(int(lo), int(hi))), float(rng.randint(int(lo), int(hi))))
