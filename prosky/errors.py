@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import operator
-
 
 class ArgumentError(ValueError):
     """A value given for a named argument breaks a rule.
@@ -24,13 +22,17 @@ MAX_SEED = 2**63 - 1
 
 
 def as_integer(value: object) -> int | None:
-    """``value`` as an int where it is an integer (an int or a numpy integer, not a bool), else None."""
+    """``value`` as an int where it is an integer (an int or a numpy integer scalar, not a bool, not an
+    array or a tensor), else None."""
     if isinstance(value, bool):
         return None
-    try:
-        return operator.index(value)
-    except TypeError:
-        return None
+    if isinstance(value, int):
+        return value
+    if type(value).__module__ == "numpy":  # numpy is loaded whenever one of its scalars exists
+        import numpy as np
+
+        return int(value) if isinstance(value, np.integer) else None
+    return None
 
 
 def check_count(name: str, value: object, low: int = 1, or_none: bool = False) -> None:

@@ -2,11 +2,13 @@
 
 import math
 import os
+import pickle
 import random
 import statistics
 from pathlib import Path
 
 import pytest
+import torch
 
 from prosky.neat import (
     CompleteExtinctionException,
@@ -86,7 +88,16 @@ def test_config_and_seed_are_checked_by_name(engine, tmp_path):
     for bad in (-1, 1.5, "abc", True, 2**63):
         with pytest.raises(ValueError, match="seed: must be None or an integer"):
             cls(cfg, seed=bad)
-    assert cls(cfg, seed=np.int64(3)).seed == 3
+    seeded = cls(cfg, seed=np.int64(3))
+    assert seeded.seed == 3 and type(seeded.seed) is int
+    with pytest.raises(ValueError, match="seed: must lie in"):
+        cfg.replace(neat={"seed": -1})
+    # the fitnesses may come as any sequence: a tuple, a numpy array, a tensor
+    rows = seeded.ask()
+    for fits in (tuple([1.0] * 10), np.ones(10), torch.ones(10)):
+        seeded.tell(fits)
+        rows = seeded.ask()
+    assert seeded.generation == 3 and len(rows) == 10
     # a checkpoint into a folder not there yet, and a file that is none
     pop = cls(cfg, seed=0)
     pop.save(tmp_path / "new" / "ck.pkl")
@@ -97,6 +108,23 @@ def test_config_and_seed_are_checked_by_name(engine, tmp_path):
         cls.restore(junk)
     with pytest.raises(IsADirectoryError, match="is a folder"):
         pop.save(tmp_path)
+    with pytest.raises(ValueError, match="path: give the checkpoint a file name"):
+        pop.save("")
+    # a class's own error while unpickling is not disguised as "not a checkpoint"
+    broken = tmp_path / "broken.pkl"
+    broken.write_bytes(pickle.dumps({"format": "prosky.neat.checkpoint/1", "population": FailsToLoad()}))
+    with pytest.raises(RuntimeError, match="a bug in __setstate__"):
+        cls.restore(broken)
+
+
+class FailsToLoad:
+    """Pickles fine, raises on load (as a bug in a class's __setstate__ would)."""
+
+    def __getstate__(self):
+        return {"x": 1}
+
+    def __setstate__(self, state):
+        raise RuntimeError("a bug in __setstate__")
 
 
 def test_the_table_engine_checks_fitnesses_as_the_object_engine():

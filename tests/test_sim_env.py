@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import random
 
@@ -66,7 +67,13 @@ def test_seeds_are_checked_at_reset_as_at_construction() -> None:
         with pytest.raises(ValueError, match="seed: must be None or an integer"):
             env.reset(seed=bad)
     env.reset(seed=np.int64(2))
-    assert UavNomaEnv(presets.reference_code(), num_envs=np.int64(2)).num_envs == 2
+    env = UavNomaEnv(presets.reference_code(), num_envs=np.int64(2))
+    assert env.num_envs == 2 and type(env.num_envs) is int
+    for bad in (torch.tensor([2]), np.array(2), 2.0):
+        with pytest.raises(ValueError, match="num_envs: must be an integer"):
+            UavNomaEnv(presets.reference_code(), num_envs=bad)
+    scn = presets.reference_code(num_steps=np.int64(5))  # stored as an int: the champion's JSON takes it
+    assert type(scn.num_steps) is int and json.loads(json.dumps(scn.to_dict()))["num_steps"] == 5
     # a random layout is reproducible: its seed is an integer, not None (a new draw each call)
     for bad in (None, 1.5, "abc", -1):
         with pytest.raises(ValueError, match="seed: must be an integer in"):

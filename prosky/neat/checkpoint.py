@@ -21,6 +21,8 @@ FORMAT = "prosky.neat.checkpoint/1"
 def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> None:
     """Pickle ``population`` to a temp file in path's folder, fsync, then os.replace onto path."""
     path = os.fspath(path)
+    if not path:
+        raise ValueError("path: give the checkpoint a file name (got an empty path)")
     if os.path.isdir(path):
         raise IsADirectoryError(f"{path} is a folder; give the checkpoint a file name")
     folder = os.path.dirname(os.path.abspath(path))
@@ -43,9 +45,9 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Population:
     with open(path, "rb") as f:
         try:
             data = pickle.load(f)
-        except (pickle.UnpicklingError, EOFError, ValueError, TypeError) as e:  # no pickle, or a cut one
-            raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): "
-                             f"{e.__class__.__name__}: {e}") from None
+        except (pickle.UnpicklingError, EOFError) as e:  # no pickle, or a cut one (a class's own errors pass)
+            raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): it is no pickle "
+                             f"or is cut short ({e.__class__.__name__}: {e})") from e
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT})")
     return data["population"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from prosky.errors import MAX_SEED
 from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
 from prosky.neat.genes import BoolAttr, FloatAttr, StringAttr
 from prosky.neat.stats import STAT_FUNCTIONS
@@ -66,6 +67,8 @@ class NeatConfig:
         s = "NEAT"
         _validate_numbers(self, s)
         _check(self.pop_size >= 1, s, "pop_size", "must be >= 1", self.pop_size)
+        _check(self.seed is None or 0 <= self.seed <= MAX_SEED, s, "seed", "must lie in [0, 2^63 - 1]",
+               self.seed)
         _check(self.fitness_criterion in ("max", "min", "mean"), s, "fitness_criterion",
                "must be one of max, min, mean", self.fitness_criterion)
 
@@ -224,6 +227,9 @@ class GenomeConfig:
         for a in FLOAT_ATTRS:
             lo, hi = getattr(self, f"{a}_min_value"), getattr(self, f"{a}_max_value")
             _check(lo <= hi, s, f"{a}_max_value", f"must be >= {a}_min_value ({lo})", hi)
+            mean, stdev = getattr(self, f"{a}_init_mean"), getattr(self, f"{a}_init_stdev")
+            _check(math.isfinite(mean) or math.isfinite(stdev), s, f"{a}_init_stdev", f"must be finite where "
+                   f"{a}_init_mean is infinite (the two draw NaN genes, which no bound clamps)", stdev)
             if not (math.isfinite(lo) and math.isfinite(hi)):  # within finite bounds neat-python clamps
                 for k in (f"{a}_init_mean", f"{a}_init_stdev", f"{a}_mutate_power"):
                     v = getattr(self, k)

@@ -79,7 +79,7 @@ class UavNomaEnv:
                              f"{type(scenario).__name__}")
         check_seed("seed", seed)
         self.scenario = scenario
-        self.num_envs = num_envs
+        self.num_envs = int(num_envs)
         self.device = checked_device(device)
         self.dtype = dtype
         self.validate_actions = validate_actions

@@ -268,6 +268,7 @@ def _validate(s: Scenario) -> None:
         raise ValueError(f"circuit_power_w: must be >= 0 W, got {s.circuit_power_w}")
     for name in ("n_uav_antennas", "n_ue_antennas", "num_steps"):
         check_count(name, getattr(s, name))
+        object.__setattr__(s, name, int(getattr(s, name)))  # a numpy integer stored as an int (to_dict: JSON)
     snr_db = (s.power_dbm + 10 * math.log10(s.mimo_gain) + 10 * math.log10(s.gain_const)
               - s.noise_dbm - s.noise_figure_db)
     if snr_db > MAX_SNR_DB:

@@ -6,13 +6,13 @@ import gc
 import math
 import pickle
 import time
+from numbers import Real
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from ..atomic import write_atomic
-from ..errors import ArgumentError, MissingFileError, check_count
+from ..errors import MAX_SEED, ArgumentError, MissingFileError, as_integer, check_count
 from ..neat import CompleteExtinctionException, Config, ConfigError, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
@@ -85,16 +85,21 @@ class NeatTrainer:
                             f"INI to the scenario), got {type(config).__name__}")
         if engine not in ENGINES:
             raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
+        if bound_gbps is not None and (isinstance(bound_gbps, bool) or not isinstance(bound_gbps, Real)
+                                       or not math.isfinite(bound_gbps) or bound_gbps <= 0):
+            raise ValueError(f"bound_gbps: must be None or a finite number > 0 (the episode bound that "
+                             f"charts/fraction_of_bound divides by), got {bound_gbps!r}")
+        bound_gbps = None if bound_gbps is None else float(bound_gbps)
         try:
             seeds = list(seeds)
         except TypeError:
             raise ValueError(f"seeds: must be one or more integers >= 0 (a list), got {seeds!r}") from None
 
         def seed_ok(s) -> bool:
-            return isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0
+            return as_integer(s) is not None and 0 <= s <= MAX_SEED
 
         if not seeds or not all(seed_ok(s) for s in seeds):
-            raise ValueError(f"seeds: must be one or more integers >= 0, got {seeds!r}")
+            raise ValueError(f"seeds: must be one or more integers in [0, 2^63 - 1], got {seeds!r}")
         if len(set(seeds)) < len(seeds):
             raise ValueError(f"seeds: must differ (a repeated seed evolves the same population twice), got "
                              f"{seeds!r}")
@@ -125,10 +130,6 @@ class NeatTrainer:
                               seed=self.seeds[0], users=users)
         self.evaluator = PopulationEvaluator(self.env, config, n_genomes, envs_per_genome, compile=compile,
                                              processes=processes)
-        if bound_gbps is not None and not (isinstance(bound_gbps, (int, float)) and math.isfinite(bound_gbps)
-                                           and bound_gbps > 0):
-            raise ValueError(f"bound_gbps: must be None or a finite number > 0 (the episode bound that "
-                             f"charts/fraction_of_bound divides by), got {bound_gbps!r}")
         self.bound_gbps = bound_gbps
         self.reporters = list(reporters or [])
         self.env_steps = 0
