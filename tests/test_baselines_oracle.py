@@ -92,6 +92,12 @@ def test_grid_oracle_against_brute_force(rmin: float) -> None:
     assert out["position"][2] == 10.0
 
 
+def test_the_tolerance_is_checked_by_name() -> None:
+    for bad in (float("nan"), float("inf"), 0.0, -1e-3, True, "0.1"):
+        with pytest.raises(ValueError, match="tol_gbps: must be a finite number > 0"):
+            static_optimum(presets.reference_code(), tol_gbps=bad)
+
+
 def test_continuous_optimum_within_tolerance() -> None:
     scn = presets.paper(rmin=1.0)
     out = static_optimum(scn, tol_gbps=1e-3)

@@ -157,6 +157,19 @@ def test_action_table_general_k(K: int) -> None:
     assert len({tuple(r) for r in table.tolist()}) == n  # every action distinct
 
 
+def test_action_table_refuses_more_clusters_than_a_scenario_takes() -> None:
+    """Past a scenario's 8 clusters the table is refused by name (30 clusters asked for 64 GB)."""
+    import numpy as np
+
+    assert action_table(np.int64(8)).shape == (2048, 11)
+    for bad in (9, 30):
+        with pytest.raises(ValueError, match="num_pairs: must be at most 8"):
+            action_table(bad)
+    for bad in (-1, 1.5, None):
+        with pytest.raises(ValueError, match="num_pairs: must be an integer >= 0"):
+            num_actions(bad)
+
+
 @pytest.mark.parametrize("U,K", [(1, 0), (3, 1), (5, 2), (6, 3)])
 def test_env_action_count_follows_clusters(U: int, K: int) -> None:
     scn = presets.random_layout(num_users=U)

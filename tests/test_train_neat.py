@@ -385,6 +385,11 @@ def test_a_checkpoint_resumes_only_on_its_device_type(tmp_path):
     state = read_checkpoint(tmp_path / "ck.pkl")
     assert state["device"] == "cpu" and checkpoint_device(state) == "cpu"
     NeatTrainer(scn, cfg, [0]).load_state(dict(state))
+    # a dict is checked as a file is: a missing field is named, not a bare KeyError
+    with pytest.raises(ArgumentError, match="the state given is not a prosky training checkpoint"):
+        NeatTrainer(scn, cfg, [0]).load_state({})
+    with pytest.raises(ArgumentError, match="the state given is a damaged checkpoint \\(no env_rng\\)"):
+        NeatTrainer(scn, cfg, [0]).load_state({k: v for k, v in state.items() if k != "env_rng"})
     with pytest.raises(ArgumentError, match="--device: the checkpoint's generations ran on cuda, this run's "
                                             "device is cpu; .* \\(resume it with --device cuda\\)"):
         NeatTrainer(scn, cfg, [0]).load_state({**state, "device": "cuda"})

@@ -27,6 +27,7 @@ lattice {k * alpha_step} (grid domain, when that lattice is regular).
 from __future__ import annotations
 
 import math
+from numbers import Real
 
 import torch
 
@@ -131,6 +132,10 @@ def static_optimum(scenario: Scenario, domain: str | None = None, tol_gbps: floa
     domain only, else None), unconstrained_gbps (no rmin: the weak users get nothing).
     """
     s = scenario
+    if (isinstance(tol_gbps, bool) or not isinstance(tol_gbps, Real) or not math.isfinite(tol_gbps)
+            or tol_gbps <= 0):
+        raise ValueError(f"tol_gbps: must be a finite number > 0 (the gap, Gbit/s, within which the "
+                         f"continuous search stops), got {tol_gbps!r}")
     check_los(s)
     domain = domain or ("grid" if s.distance == "reference_code" else "continuous")
     if domain not in ("grid", "continuous"):

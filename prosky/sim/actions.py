@@ -4,16 +4,23 @@ from __future__ import annotations
 
 import torch
 
-from ..errors import check_count
+from ..errors import as_integer, check_count
+from .scenario import MAX_USERS
+
+#: Most two-user clusters the action table is built for: those of a Scenario's most users.
+MAX_PAIRS = MAX_USERS // 2
 
 #: (dx, dy) signs by j mod 4, in the published order.
 XY_SIGNS = ((1, 1), (-1, -1), (-1, 1), (1, -1))
 
 
 def num_actions(num_pairs: int) -> int:
-    """8 * 2**K actions for K two-user clusters."""
+    """8 * 2**K actions for K two-user clusters (K in [0, MAX_PAIRS])."""
     check_count("num_pairs", num_pairs, 0)
-    return 8 * 2**num_pairs
+    if as_integer(num_pairs) > MAX_PAIRS:
+        raise ValueError(f"num_pairs: must be at most {MAX_PAIRS} (the clusters of a scenario's most users, "
+                         f"{MAX_USERS}; the table grows as 2^num_pairs), got {num_pairs!r}")
+    return 8 * 2 ** int(num_pairs)
 
 
 def action_table(num_pairs: int, dtype: torch.dtype = torch.float32, device="cpu") -> torch.Tensor:
@@ -23,8 +30,8 @@ def action_table(num_pairs: int, dtype: torch.dtype = torch.float32, device="cpu
     c = j // 4 and pair k's share goes down when bit K-1-k of c is set (first pair = most significant
     bit). For K = 2 this is the published 32-action table.
     """
-    K = num_pairs
-    n = num_actions(K)
+    n = num_actions(num_pairs)
+    K = int(num_pairs)
     half = n // 2
     i = torch.arange(n)
     j = i % half

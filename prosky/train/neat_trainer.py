@@ -293,7 +293,8 @@ class NeatTrainer:
         """Continue from a checkpoint written by `save` (a path, or `read_checkpoint`'s dict): scenario,
         seeds, layouts, engine, NEAT config, device type and evaluation mode must match, or an
         ArgumentError names what differs."""
-        state = checkpoint if isinstance(checkpoint, dict) else read_checkpoint(checkpoint)
+        state = (checked_state(checkpoint, "the state given") if isinstance(checkpoint, dict)
+                 else read_checkpoint(checkpoint))
         if state["envs_per_genome"] != self.envs_per_genome:
             raise ArgumentError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
                                 f"this run {self.envs_per_genome}")
@@ -353,15 +354,21 @@ def read_checkpoint(path: str | Path) -> dict:
         state = pickle.loads(path.read_bytes())
     except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError) as e:
         raise ArgumentError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__})") from e
+    return checked_state(state, str(path))
+
+
+def checked_state(state: object, source: str) -> dict:
+    """``state`` where it holds every field `NeatTrainer.save` writes, of the type and size it writes;
+    an ArgumentError naming ``source`` (the file, or "the state given") and the flaw otherwise."""
     if not isinstance(state, dict) or "populations" not in state:
-        raise ArgumentError(f"--resume: {path} is not a prosky training checkpoint")
+        raise ArgumentError(f"--resume: {source} is not a prosky training checkpoint")
     missing = [k for k in CHECKPOINT_KEYS if k not in state]
     if missing or not isinstance(state["populations"], list) or not state["populations"]:
-        raise ArgumentError(f"--resume: {path} is a damaged checkpoint ("
+        raise ArgumentError(f"--resume: {source} is a damaged checkpoint ("
                             + (f"no {', '.join(missing)}" if missing else "no populations") + ")")
     flawed = _flawed_fields(state)
     if flawed:
-        raise ArgumentError(f"--resume: {path} is a damaged checkpoint ({'; '.join(flawed)})")
+        raise ArgumentError(f"--resume: {source} is a damaged checkpoint ({'; '.join(flawed)})")
     return state
 
 
