@@ -168,7 +168,8 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     for extra, name in ((("--resume", str(junk), "--logdir", str(tmp_path / "r1")), "--resume"),
-                        (("--logdir", str(blocker / "sub")), "--logdir")):
+                        (("--logdir", str(blocker / "sub")), "--logdir"),
+                        (("--logdir", ""), "--logdir: must name a folder")):  # not the default folder
         p = prosky("train", "neat", "--generations", "2", "--pop-size", "8", "--compile", "off",
                    "--no-progress", *extra, check=False, cwd=tmp_path)
         assert p.returncode == 2, (p.stdout, p.stderr)

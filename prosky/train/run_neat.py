@@ -115,7 +115,10 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         raise ArgumentError(f"{option}: the seeds {args.seed}..{args.seed + args.seeds - 1} (--seed "
                             f"{args.seed}, --seeds {args.seeds}) must lie in [0, {MAX_SEED}]")
     seeds = list(range(args.seed, args.seed + args.seeds))
-    logdir = Path(args.logdir) if args.logdir else default_logdir(scn.name, "neat", args.seed)
+    if args.logdir is not None and not args.logdir.strip():
+        raise ArgumentError(f"--logdir: must name a folder (got {args.logdir!r}); leave it out for "
+                            f"runs/<scenario>__neat__<seed>__<time>")
+    logdir = Path(args.logdir) if args.logdir is not None else default_logdir(scn.name, "neat", args.seed)
     _check_logdir(logdir, args.resume)  # before the seconds the bound, the checkpoint and the trainer take
     bound = episode_bound_gbps(scn)
     layouts, train_bound = None, bound
