@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -109,9 +110,19 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, taking every negative number as an option's value: 1e3's and inf's forms too
+    (argparse before Python 3.13 read ``--power-dbm -1e300`` or ``--rmin -inf`` as an option, "expected
+    one argument", so the value's own rule went unsaid)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf(inity)?$|nan$)", re.IGNORECASE)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse tree of every subcommand."""
-    parser = argparse.ArgumentParser(prog="prosky", description=__doc__)
+    parser = Parser(prog="prosky", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     train = sub.add_parser("train", help="train a policy").add_subparsers(dest="algo", required=True)

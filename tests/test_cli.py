@@ -616,3 +616,14 @@ def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path
                                str(logdir / "checkpoint.pkl"), "--logdir", str(logdir), "--json"], capsys)
     assert code == 2 and "error: argument --resume:" in err and "scenario reward: 'paper' -> " in err, err
 
+
+
+def test_negative_numbers_in_any_form_are_values_not_options(capsys):
+    """argparse before 3.13 took -1e300 and -inf for options ("expected one argument"): each value now
+    reaches its own rule."""
+    for value, rule in (("-1e300", "power_dbm: must lie in [-100.0, 100.0] dBm"), ("-inf", "must be finite"),
+                        ("-NaN", "must be finite")):
+        code, _, err = run_main(["evaluate", "soa", "--power-dbm", value], capsys)
+        assert code == 2 and "argument --power-dbm: " in err and rule in err, err
+    code, _, err = run_main(["evaluate", "soa", "--rmin", "-2e0"], capsys)
+    assert code == 2 and "rmin: must be >= 0" in err, err
