@@ -7,6 +7,7 @@ ProSky row and the oracle's episode bound.
                                        [--engine tables|objects|neat-python]
                                        [--config INI] [--disable-prob P]
                                        [--reward paper|reference_code] [--w-u W]
+                                       [--restart-after N]
                                        [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in
@@ -42,7 +43,9 @@ that key for prosky's engines (0.75: neat-python 2.0's rule); the rows record th
 `--reward` and `--w-u` train on another reward than the published code's (`--reward paper`: the paper's
 equation, whose last term counts only the unsatisfied users' SE; `--w-u` its weight, 1 by default);
 the sum rates, the bound and steps_meeting_rmin do not depend on the reward, so the rows compare with
-the published ones as they are.
+the published ones as they are. `--restart-after N` restarts a population afresh once its every species
+has gone N generations without improving, keeping its champion (`prosky train neat --restart-after`:
+max_stagnation = N, reset_on_extinction = True; prosky's engines only).
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ from prosky.sim import UavNomaEnv, presets
 from prosky.sim.observation import OBSERVATIONS
 from prosky.sim.scenario import MAX_REWARD_WEIGHT, OBS_STATES
 from prosky.train.evaluator import PopulationEvaluator
-from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for, with_restarts
 from prosky.train.run_neat import champion_episode
 
 #: Published ProSky sum rate (Gbit/s) at P_T = 20 dBm by r (reference/published.md).
@@ -143,17 +146,22 @@ class NeatPythonTrainer:
 def run(r: float, seeds: int, generations: int, compile: bool, observation: str = "reference_code",
         pop_size: int | None = None, marks: tuple[int, ...] = (), first_seed: int = 0,
         engine: str = "tables", ini: str | None = None, disable_prob: float | None = None,
-        reward: dict | None = None, obs_state: str = "rates"):
+        reward: dict | None = None, obs_state: str = "rates", restart_after: int | None = None):
     """Train `seeds` populations at R_min = r; yield a row of champion scores at each mark and the end.
     `disable_prob`: the config's `enabled_crossover_disable_prob` instead of the default's (prosky's
     engines only); `reward`: scenario fields (reward, w_u) to train on instead of the published code's;
-    `obs_state`: the scenario's (``'current'``: the networks see the state after each move)."""
+    `obs_state`: the scenario's (``'current'``: the networks see the state after each move);
+    `restart_after`: restart stagnant populations (`with_restarts`)."""
     scn = presets.reference_code(rmin=r, observation=observation, obs_state=obs_state, **(reward or {}))
     config = neat_config_for(scn, ini, pop_size=pop_size)
     if disable_prob is not None:
         if engine == "neat-python":
             raise ValueError("--disable-prob: neat-python breeds by its own rules")
         config = config.replace(genome={"enabled_crossover_disable_prob": disable_prob})
+    if restart_after is not None:
+        if engine == "neat-python":
+            raise ValueError("--restart-after: for prosky's engines only")
+        config = with_restarts(config, restart_after)
     bound = episode_bound_gbps(scn)
     t0 = time.perf_counter()
     seed_list = list(range(first_seed, first_seed + seeds))
@@ -178,7 +186,9 @@ def run(r: float, seeds: int, generations: int, compile: bool, observation: str 
                                                   else config.genome.enabled_crossover_disable_prob),
                "neat_python_version": (importlib.metadata.version("neat-python") if engine == "neat-python"
                                        else None),
-               "pop_size": config.neat.pop_size,
+               "pop_size": config.neat.pop_size, "restart_after": restart_after,
+               "max_stagnation": config.stagnation.max_stagnation,
+               "reset_on_extinction": config.neat.reset_on_extinction,
                "seeds": seeds,
                "first_seed": first_seed, "generations": gen, "rates": rates, "mean_gbps": mean,
                "steps_meeting_rmin": [e["steps_meeting_rmin"] for e in episodes],
@@ -212,6 +222,8 @@ def main() -> None:
     ap.add_argument("--reward", choices=("paper", "reference_code"), default=None,
                     help="train on this reward's form (default: the published code's, reference_code)")
     ap.add_argument("--w-u", type=float, default=None, help="its weight on the SE term (default 1)")
+    ap.add_argument("--restart-after", type=int, default=None, metavar="N",
+                    help="restart a population whose every species went N generations without improving")
     ap.add_argument("--no-compile", action="store_true")
     ap.add_argument("--out", default="runs/bench_quality.json")
     args = ap.parse_args()
@@ -236,7 +248,7 @@ def main() -> None:
     for r in args.rmin:
         for row in run(r, args.seeds, args.generations, not args.no_compile, args.observation, args.pop_size,
                        tuple(args.marks), args.first_seed, args.engine, args.config, args.disable_prob,
-                       reward, args.obs_state):
+                       reward, args.obs_state, args.restart_after):
             rows.append(row)
             pub = row["published_gbps"] if row["published_gbps"] is not None else "-"
             early = len(row["stopped_seeds"])

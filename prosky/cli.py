@@ -146,6 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
                            "the scenario sets (the INI must still give them, as neat-python's must; "
                            "default: the published config, bred as the published code's neat-python 0.92 "
                            "bred it: enabled_crossover_disable_prob = 0)")
+    neat.add_argument("--restart-after", type=positive_int, default=None, metavar="N",
+                      help="restart a population afresh once its every species has gone N generations "
+                           "without improving, keeping its champion (sets the config's max_stagnation = N "
+                           "and reset_on_extinction = True; default: the config's, the published 1000 "
+                           "and False, under which such a population stops)")
     neat.add_argument("--engine", choices=("tables", "objects"), default="tables",
                       help="NEAT engine: gene tables bred with numpy (fast), or the object engine (the "
                            "reference, drawing random numbers as neat-python does); same rules, so a "

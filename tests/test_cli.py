@@ -547,7 +547,7 @@ def test_train_neat_seeds_run_on_past_one_that_stagnates(tmp_path):
     assert [s["generations"] for s in resumed["per_seed"]] == [r if r < 10 else 12 for r in reached]
 
 
-def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):
+def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path, capsys):
     """neat-python's semantics: with reset_on_extinction False, a population whose every species went
     max_stagnation generations without improving ends the run. The CLI keeps the champion so far,
     prints the summary, names the config fields on stderr and exits 1."""
@@ -562,9 +562,25 @@ def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path):
                check=False)
     assert p.returncode == 1, p.stderr
     assert "max_stagnation" in p.stderr and "reset_on_extinction" in p.stderr and "seed 2" in p.stderr
+    assert "--restart-after N restarts such a population" in p.stderr
     out = last_json(p)
     assert out["generations"] < 60 and out["stopped_early"]
     assert Path(out["champion"]).is_file() and (logdir / "champion.png").is_file()
+    # --restart-after restarts it instead, on to the last generation, and keeps the champion across
+    logdir = tmp_path / "restarted"
+    code, stdout, err = run_main(["train", "neat", "--generations", str(out["generations"] + 8), "--pop-size",
+                                  "6", "--seed", "2", "--config", str(config), "--restart-after", "1",
+                                  "--compile", "off", "--no-progress", "--json", "--logdir", str(logdir)],
+                                 capsys)
+    assert code == 0, err
+    again = last_json(stdout)
+    assert again["generations"] == out["generations"] + 8 and not again["stopped_early"]
+    assert again["fitness"] >= out["fitness"]  # the same seed's run up to the first restart
+    from prosky.train.neat_trainer import read_checkpoint
+
+    pop = read_checkpoint(logdir / "checkpoint.pkl")["populations"][0]
+    assert pop.config.stagnation.max_stagnation == 1 and pop.config.neat.reset_on_extinction
+    assert pop.best_genome.fitness == pytest.approx(again["fitness"])
 
 
 def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path, capsys):

@@ -52,6 +52,16 @@ def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size:
     return config.with_overrides(overrides)
 
 
+def with_restarts(config: Config, after: int) -> Config:
+    """``config`` with stagnant populations restarted: [DefaultStagnation] max_stagnation = ``after`` and
+    [NEAT] reset_on_extinction = True, neat-python's own keys. A population whose every species has not
+    improved for ``after`` generations starts afresh from the initial topology, as neat-python's does
+    on complete extinction; the best genome ever seen (the champion) is kept across restarts."""
+    check_count("restart_after", after)
+    return config.with_overrides({"NEAT": {"reset_on_extinction": True},
+                                  "DefaultStagnation": {"max_stagnation": after}})
+
+
 class NeatTrainer:
     """Evolves `len(seeds)` independent populations on one scenario, all genomes in one batched env.
 
@@ -308,8 +318,8 @@ class NeatTrainer:
                                 f"run: {'; '.join(differ)})")
         if state["populations"][0].config != self.config:
             diff = "; ".join(state["populations"][0].config.differences(self.config))
-            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size) differs "
-                                f"from this run's (checkpoint -> this run: {diff})")
+            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size / "
+                                f"--restart-after) differs from this run's (checkpoint -> this run: {diff})")
         ran_on, here = checkpoint_device(state), self.env.device.type
         if ran_on != here:
             raise ArgumentError(f"--device: the checkpoint's generations ran on {ran_on}, this run's device "

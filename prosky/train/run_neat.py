@@ -19,7 +19,7 @@ from ..sim.observation import describe
 from .allocator import keep_freed_memory
 from .champion import champion_meta, draw_topology, save_module
 from .evaluate import champion_policy
-from .neat_trainer import NeatTrainer, neat_config_for, read_checkpoint
+from .neat_trainer import NeatTrainer, neat_config_for, read_checkpoint, with_restarts
 from .reporting import ProgressReporter, TensorBoardReporter
 
 
@@ -110,6 +110,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
             config = config.with_overrides({"NEAT": {"pop_size": args.pop_size}})
         except ValueError as e:
             raise ArgumentError(f"--pop-size: {e}") from e
+    if args.restart_after is not None:
+        config = with_restarts(config, args.restart_after)
     if args.seed < 0 or args.seed + args.seeds - 1 > MAX_SEED:  # --seeds is at fault where --seed fits
         option = "--seed" if not 0 <= args.seed <= MAX_SEED else "--seeds"
         raise ArgumentError(f"{option}: the seeds {args.seed}..{args.seed + args.seeds - 1} (--seed "
@@ -161,6 +163,8 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
                "envs_per_genome": args.envs_per_genome, "random_layouts": args.random_layouts,
                "config": str(args.config or "published"), "engine": args.engine,
                "enabled_crossover_disable_prob": config.genome.enabled_crossover_disable_prob,
+               "max_stagnation": config.stagnation.max_stagnation,
+               "reset_on_extinction": config.neat.reset_on_extinction,
                "device": str(device), "compile": use_compile, "processes": trainer.evaluator.processes,
                "episode_bound_gbps": bound, "kept_freed_memory": ",".join(kept) or "no"}
     for r in reporters:
@@ -179,9 +183,9 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         stopped = (f"{trainer.extinction_summary()}: every species went more than max_stagnation = "
                    f"{stagnation} generations without improving and reset_on_extinction = "
                    f"{neat.reset_on_extinction}, so {'it' if len(trainer.extinct) == 1 else 'each'} stopped "
-                   f"there and {ended}. The champions are in {logdir}; a --config INI with a larger "
-                   f"max_stagnation ([DefaultStagnation]) or reset_on_extinction = True ([NEAT]) trains "
-                   f"longer")
+                   f"there and {ended}. The champions are in {logdir}; --restart-after N restarts such a "
+                   f"population instead (as does a --config INI with reset_on_extinction = True, [NEAT]), "
+                   f"and a larger max_stagnation ([DefaultStagnation]) trains it longer")
     solved = None
     if trainer.solved:  # neat-python's run ends there too: a finished run, not a failed one
         gens = sorted({reached[k] for k, p in enumerate(trainer.populations) if p.done})
