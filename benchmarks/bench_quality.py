@@ -231,6 +231,8 @@ def main() -> None:
         ap.error(f"--disable-prob: must be a probability in [0, 1] (got {args.disable_prob})")
     if args.disable_prob is not None and args.engine == "neat-python":
         ap.error("--disable-prob: neat-python breeds by its own rules; only for --engine tables|objects")
+    if args.restart_after is not None and args.restart_after < 1:
+        ap.error(f"--restart-after: must be an integer >= 1 (got {args.restart_after})")
     if args.w_u is not None and not 0 <= args.w_u <= MAX_REWARD_WEIGHT:  # False for NaN too
         ap.error(f"--w-u: must lie in [0, {MAX_REWARD_WEIGHT:g}] (got {args.w_u})")
     reward = {k: v for k, v in (("reward", args.reward), ("w_u", args.w_u)) if v is not None}

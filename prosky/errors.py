@@ -27,7 +27,7 @@ def as_integer(value: object) -> int | None:
     if isinstance(value, bool):
         return None
     if isinstance(value, int):
-        return value
+        return int(value)  # an int subclass (an IntEnum) as a plain int
     if type(value).__module__ == "numpy":  # numpy is loaded whenever one of its scalars exists
         import numpy as np
 

@@ -106,6 +106,9 @@ def test_config_and_seed_are_checked_by_name(engine, tmp_path):
     junk.write_text("not a pickle")
     with pytest.raises(ValueError, match="is not a prosky NEAT checkpoint"):
         cls.restore(junk)
+    junk.write_bytes(b"\x80\x09")  # a pickle protocol no Python writes: pickle's ValueError, with the path
+    with pytest.raises(ValueError, match="junk.pkl is not a prosky NEAT checkpoint.*unsupported pickle"):
+        cls.restore(junk)
     with pytest.raises(IsADirectoryError, match="is a folder"):
         pop.save(tmp_path)
     with pytest.raises(ValueError, match="path: give the checkpoint a file name"):

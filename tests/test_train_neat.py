@@ -23,7 +23,7 @@ from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
 from prosky.train.evaluator import PopulationEvaluator
-from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
+from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for, with_restarts
 from prosky.train.worker import EpisodeWorker, can_fork, usable_cpus
 
 TAGS = ("charts/best_fitness", "charts/mean_fitness", "charts/sum_rate_gbps", "charts/fraction_of_bound",
@@ -329,6 +329,22 @@ def test_seeds_batched_equal_independent_runs():
         alone.step()
     assert genome_state(both)[8:] == genome_state(alone)
     assert both.populations[1].best_genome.fitness == pytest.approx(alone.populations[0].best_genome.fitness)
+
+
+def test_restarts_are_checked_and_a_checkpoint_resumes_only_with_its_own(tmp_path):
+    """with_restarts sets neat-python's two keys; a config whose species_elitism keeps a species from
+    stagnating is refused (it would never restart), and so is resuming across a change of the option."""
+    scn, cfg = small(pop=8)
+    restarting = with_restarts(cfg, 5)
+    assert restarting.stagnation.max_stagnation == 5 and restarting.neat.reset_on_extinction
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="restart_after: must be an integer >= 1"):
+            with_restarts(cfg, bad)
+    with pytest.raises(ArgumentError, match="--restart-after: the config's species_elitism = 1"):
+        with_restarts(cfg.replace(stagnation={"species_elitism": 1}), 5)
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
+    with pytest.raises(ArgumentError, match="--restart-after\\) differs .*on_extinction: False -> True"):
+        NeatTrainer(scn, restarting, [0]).load_state(tmp_path / "ck.pkl")
 
 
 @pytest.mark.parametrize("engine", ENGINES)

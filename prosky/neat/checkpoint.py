@@ -45,7 +45,9 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Population:
     with open(path, "rb") as f:
         try:
             data = pickle.load(f)
-        except (pickle.UnpicklingError, EOFError) as e:  # no pickle, or a cut one (a class's own errors pass)
+        except (pickle.UnpicklingError, EOFError, ValueError) as e:  # no pickle, or a cut one
+            if isinstance(e, ValueError) and not str(e).startswith("unsupported pickle protocol"):
+                raise  # a class's own error while loading passes as it is
             raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): it is no pickle "
                              f"or is cut short ({e.__class__.__name__}: {e})") from e
     if not isinstance(data, dict) or data.get("format") != FORMAT:

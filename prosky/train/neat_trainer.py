@@ -58,6 +58,11 @@ def with_restarts(config: Config, after: int) -> Config:
     improved for ``after`` generations starts afresh from the initial topology, as neat-python's does
     on complete extinction; the best genome ever seen (the champion) is kept across restarts."""
     check_count("restart_after", after)
+    if config.stagnation.species_elitism > 0:
+        raise ArgumentError(f"--restart-after: the config's species_elitism = "
+                            f"{config.stagnation.species_elitism} ([DefaultStagnation]) keeps its best "
+                            f"species from ever stagnating, so no population would restart; give an INI with "
+                            f"species_elitism = 0, as the published one has")
     return config.with_overrides({"NEAT": {"reset_on_extinction": True},
                                   "DefaultStagnation": {"max_stagnation": after}})
 
@@ -122,7 +127,7 @@ class NeatTrainer:
             raise ValueError(f"config: its genomes have {sized[0]} inputs and {sized[1]} outputs, the "
                              f"scenario {scenario.name!r} {obs_dim(scenario)} observations and "
                              f"{scenario.num_actions} actions (neat_config_for(scenario) sizes one to it)")
-        self.scenario, self.config, self.seeds = scenario, config, list(seeds)
+        self.scenario, self.config, self.seeds = scenario, config, [int(s) for s in seeds]
         self.envs_per_genome, self.engine = envs_per_genome, engine
         self.populations = [ENGINES[engine](config, seed=s) for s in self.seeds]
         self.pop_size = config.neat.pop_size

@@ -180,7 +180,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
              if not trainer.running else f"the others ran on to generation {trainer.generation}")
     if trainer.extinct:
         stagnation = config.stagnation.max_stagnation
-        stopped = (f"{trainer.extinction_summary()}: every species went more than max_stagnation = "
+        stopped = (f"{trainer.extinction_summary()}: every species went max_stagnation = "
                    f"{stagnation} generations without improving and reset_on_extinction = "
                    f"{neat.reset_on_extinction}, so {'it' if len(trainer.extinct) == 1 else 'each'} stopped "
                    f"there and {ended}. The champions are in {logdir}; --restart-after N restarts such a "
