@@ -74,6 +74,12 @@ def test_seeds_are_checked_at_reset_as_at_construction() -> None:
             UavNomaEnv(presets.reference_code(), num_envs=bad)
     scn = presets.reference_code(num_steps=np.int64(5))  # stored as an int: the champion's JSON takes it
     assert type(scn.num_steps) is int and json.loads(json.dumps(scn.to_dict()))["num_steps"] == 5
+    scn = presets.reference_code(power_dbm=np.float32(20), rmin=np.float64(1.5), h_max=np.int64(90))
+    assert (type(scn.power_dbm), type(scn.rmin), type(scn.h_max)) == (float, float, float)
+    assert json.loads(json.dumps(scn.to_dict()))["rmin"] == 1.5
+    for bad in (float("nan"), "90", True, 1.0):
+        with pytest.raises(ValueError, match="h_max: must be a number > h_min"):
+            presets.reference_code(h_max=bad)
     # a random layout is reproducible: its seed is an integer, not None (a new draw each call)
     for bad in (None, 1.5, "abc", -1):
         with pytest.raises(ValueError, match="seed: must be an integer in"):

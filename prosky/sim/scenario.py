@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from numbers import Real
 
 from ..errors import check_count
 
@@ -225,8 +226,10 @@ def _as_pairs(users) -> list:
 
 def _finite(s: Scenario, name: str) -> None:
     v = getattr(s, name)
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+    if not isinstance(v, Real) or isinstance(v, bool) or not math.isfinite(v):
         raise ValueError(f"{name}: must be a finite number, got {v!r}")
+    if type(v) not in (int, float):  # a numpy scalar (np.float64 too, a float subclass) stored as a float
+        object.__setattr__(s, name, float(v))
 
 
 def _positive(s: Scenario, name: str) -> None:
@@ -247,8 +250,9 @@ def _validate(s: Scenario) -> None:
     for name in ("h_min", "step_xy", "step_h", "gain_const", "path_loss_exp", "nlos_gain_const",
                  "nlos_path_loss_exp", "al_hourani_a", "al_hourani_b", "bandwidth_hz", "carrier_ghz"):
         _positive(s, name)
-    if not (isinstance(s.h_max, (int, float)) and s.h_max > s.h_min):
-        raise ValueError(f"h_max: must be > h_min ({s.h_min}), got {s.h_max!r}")
+    if not (isinstance(s.h_max, Real) and not isinstance(s.h_max, bool) and s.h_max > s.h_min):
+        raise ValueError(f"h_max: must be a number > h_min ({s.h_min}; inf: no ceiling), got {s.h_max!r}")
+    object.__setattr__(s, "h_max", float(s.h_max))
     if s.area_max <= s.area_min:
         raise ValueError(f"area_max: must be > area_min ({s.area_min}), got {s.area_max}")
     if s.rmin < 0:
