@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import pickle
 import re
@@ -19,6 +20,7 @@ from torch._dynamo.utils import counters
 import prosky.train.evaluator as evaluator_module
 from prosky.errors import ArgumentError, MissingFileError
 from prosky.neat import compile_genome
+from prosky.neat.reporting import Reporter
 from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
 from prosky.train.evaluate import champion_policy
@@ -364,6 +366,44 @@ def test_resume_equals_uninterrupted(tmp_path, engine):
     assert genome_state(resumed) == genome_state(straight)
     assert [h["charts/best_fitness"] for h in resumed.history] == [
         h["charts/best_fitness"] for h in straight.history]
+
+
+class Extinctions(Reporter):
+    """Counts a population's complete extinctions (each one a restart under reset_on_extinction) and
+    keeps the best fitness of any generation."""
+
+    def __init__(self) -> None:
+        self.count, self.best = 0, -math.inf
+
+    def complete_extinction(self) -> None:
+        self.count += 1
+
+    def post_evaluate(self, config, population, species_set, best_genome) -> None:
+        self.best = max(self.best, best_genome.fitness)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_restarted_populations_resume_as_they_ran(tmp_path, engine):
+    """Under --restart-after 1 populations restart within a few generations, keep their champions, and
+    a checkpoint written between restarts resumes to the uninterrupted run's genomes."""
+    scn, cfg = small(pop=8)
+    cfg = with_restarts(cfg, 1)
+    straight = NeatTrainer(scn, cfg, [2, 3], engine=engine)
+    watch = [Extinctions(), Extinctions()]
+    for pop, c in zip(straight.populations, watch, strict=True):
+        pop.reporters.add(c)
+    straight.run(8)
+    assert all(c.count >= 1 for c in watch) and straight.generation == 8 and not straight.extinct
+    # each champion is the best genome of every generation, before and after the restarts
+    assert [p.best_genome.fitness for p in straight.populations] == [c.best for c in watch]
+    first = NeatTrainer(scn, cfg, [2, 3], engine=engine)
+    first.run(4, checkpoint_every=1, checkpoint_path=tmp_path / "ck.pkl")
+    resumed = NeatTrainer(scn, cfg, [2, 3], engine=engine)
+    resumed.load_state(tmp_path / "ck.pkl")
+    resumed.run(8)
+    assert genome_state(resumed) == genome_state(straight)
+    assert [p.best_genome.fitness for p in resumed.populations] == [
+        p.best_genome.fitness for p in straight.populations]
 
 
 def test_resume_rejects_other_scenario(tmp_path):
