@@ -233,6 +233,17 @@ def main() -> None:
         ap.error("--disable-prob: neat-python breeds by its own rules; only for --engine tables|objects")
     if args.restart_after is not None and args.restart_after < 1:
         ap.error(f"--restart-after: must be an integer >= 1 (got {args.restart_after})")
+    if args.restart_after is not None and args.engine == "neat-python":
+        ap.error("--restart-after: for prosky's engines only (--engine tables|objects)")
+    try:  # the INI and the options that change it, checked before the first row trains
+        config = neat_config_for(presets.reference_code(observation=args.observation), args.config)
+    except (OSError, ValueError) as e:
+        ap.error(f"--config: {e}")
+    if args.restart_after is not None:
+        try:
+            with_restarts(config, args.restart_after)
+        except ValueError as e:  # (an ArgumentError names --restart-after itself)
+            ap.error(str(e))
     if args.w_u is not None and not 0 <= args.w_u <= MAX_REWARD_WEIGHT:  # False for NaN too
         ap.error(f"--w-u: must lie in [0, {MAX_REWARD_WEIGHT:g}] (got {args.w_u})")
     reward = {k: v for k, v in (("reward", args.reward), ("w_u", args.w_u)) if v is not None}
