@@ -109,6 +109,14 @@ def test_config_and_seed_are_checked_by_name(engine, tmp_path):
     junk.write_bytes(b"\x80\x09")  # a pickle protocol no Python writes: pickle's ValueError, with the path
     with pytest.raises(ValueError, match="junk.pkl is not a prosky NEAT checkpoint.*unsupported pickle"):
         cls.restore(junk)
+    # damaged pickles on which the unpickler itself fails (not with UnpicklingError): with the path too
+    saved = (tmp_path / "new" / "ck.pkl").read_bytes()
+    for damaged, raised in ((b"\x80\x04X\x02\x00\x00\x00\xff\xfe.", "UnicodeDecodeError"),  # no UTF-8
+                            (b"\x80\x04\x8e" + b"\xff" * 8 + b".", "OverflowError"),  # bytes past any size
+                            (saved.replace(b"prosky.neat.", b"prosky.neax."), "ModuleNotFoundError")):
+        junk.write_bytes(damaged)
+        with pytest.raises(ValueError, match=f"junk.pkl is not a prosky NEAT checkpoint.*{raised}"):
+            cls.restore(junk)
     with pytest.raises(IsADirectoryError, match="is a folder"):
         pop.save(tmp_path)
     with pytest.raises(ValueError, match="path: give the checkpoint a file name"):

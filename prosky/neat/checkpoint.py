@@ -45,11 +45,12 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Population:
     with open(path, "rb") as f:
         try:
             data = pickle.load(f)
-        except (pickle.UnpicklingError, EOFError, ValueError) as e:  # no pickle, or a cut one
-            if isinstance(e, ValueError) and not str(e).startswith("unsupported pickle protocol"):
-                raise  # a class's own error while loading passes as it is
+        except Exception as e:
+            if e.__traceback__ is not None and e.__traceback__.tb_next is not None:
+                raise  # raised in Python code the file calls (a class's __setstate__): its own error
+            # raised by the unpickler itself: no pickle, or a cut or damaged one
             raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): it is no pickle "
-                             f"or is cut short ({e.__class__.__name__}: {e})") from e
+                             f"or is cut short or damaged ({e.__class__.__name__}: {e})") from e
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT})")
     return data["population"]
