@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -96,6 +97,10 @@ def test_the_tolerance_is_checked_by_name() -> None:
     for bad in (float("nan"), float("inf"), 0.0, -1e-3, True, "0.1"):
         with pytest.raises(ValueError, match="tol_gbps: must be a finite number > 0"):
             static_optimum(presets.reference_code(), tol_gbps=bad)
+    import numpy as np
+
+    out = static_optimum(presets.reference_code(), tol_gbps=np.float32(1e-2))  # a numpy number: a float
+    assert type(out["tolerance_gbps"]) is float and json.loads(json.dumps(out))["feasible"]
 
 
 def test_continuous_optimum_within_tolerance() -> None:

@@ -77,9 +77,12 @@ def test_seeds_are_checked_at_reset_as_at_construction() -> None:
     scn = presets.reference_code(power_dbm=np.float32(20), rmin=np.float64(1.5), h_max=np.int64(90))
     assert (type(scn.power_dbm), type(scn.rmin), type(scn.h_max)) == (float, float, float)
     assert json.loads(json.dumps(scn.to_dict()))["rmin"] == 1.5
-    for bad in (float("nan"), "90", True, 1.0):
+    for bad in (float("nan"), "90", True, 1.0, 10**400):  # (an int past float's range: no number here)
         with pytest.raises(ValueError, match="h_max: must be a number > h_min"):
             presets.reference_code(h_max=bad)
+    for name in ("power_dbm", "area_max", "rmin"):
+        with pytest.raises(ValueError, match=f"{name}: must be a finite number, got 1000"):
+            presets.reference_code(**{name: 10**400})
     # a random layout is reproducible: its seed is an integer, not None (a new draw each call)
     for bad in (None, 1.5, "abc", -1):
         with pytest.raises(ValueError, match="seed: must be an integer in"):

@@ -136,6 +136,7 @@ def static_optimum(scenario: Scenario, domain: str | None = None, tol_gbps: floa
             or tol_gbps <= 0):
         raise ValueError(f"tol_gbps: must be a finite number > 0 (the gap, Gbit/s, within which the "
                          f"continuous search stops), got {tol_gbps!r}")
+    tol_gbps = float(tol_gbps)  # (a numpy scalar would reach the JSON of the result as one)
     check_los(s)
     domain = domain or ("grid" if s.distance == "reference_code" else "continuous")
     if domain not in ("grid", "continuous"):

@@ -224,9 +224,20 @@ def _as_pairs(users) -> list:
     return pairs
 
 
+def _as_float(v: object) -> float | None:
+    """``v`` as a float; None where it is no real number (a bool is none) or an int past float's range."""
+    if not isinstance(v, Real) or isinstance(v, bool):
+        return None
+    try:
+        return float(v)
+    except OverflowError:
+        return None
+
+
 def _finite(s: Scenario, name: str) -> None:
     v = getattr(s, name)
-    if not isinstance(v, Real) or isinstance(v, bool) or not math.isfinite(v):
+    f = _as_float(v)
+    if f is None or not math.isfinite(f):
         raise ValueError(f"{name}: must be a finite number, got {v!r}")
     if type(v) not in (int, float):  # a numpy scalar (np.float64 too, a float subclass) stored as a float
         object.__setattr__(s, name, float(v))
@@ -250,9 +261,10 @@ def _validate(s: Scenario) -> None:
     for name in ("h_min", "step_xy", "step_h", "gain_const", "path_loss_exp", "nlos_gain_const",
                  "nlos_path_loss_exp", "al_hourani_a", "al_hourani_b", "bandwidth_hz", "carrier_ghz"):
         _positive(s, name)
-    if not (isinstance(s.h_max, Real) and not isinstance(s.h_max, bool) and s.h_max > s.h_min):
+    h_max = _as_float(s.h_max)
+    if h_max is None or not h_max > s.h_min:
         raise ValueError(f"h_max: must be a number > h_min ({s.h_min}; inf: no ceiling), got {s.h_max!r}")
-    object.__setattr__(s, "h_max", float(s.h_max))
+    object.__setattr__(s, "h_max", h_max)
     if s.area_max <= s.area_min:
         raise ValueError(f"area_max: must be > area_min ({s.area_min}), got {s.area_max}")
     if s.rmin < 0:
