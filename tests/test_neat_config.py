@@ -163,7 +163,16 @@ BROKEN = [
     ("infinite init mean and stdev", lambda t: _edit(_edit(t, "weight_init_mean", "weight_init_mean = inf"),
                                                       "weight_init_stdev", "weight_init_stdev = inf"),
      "DefaultGenome", "weight_init_stdev", "finite where weight_init_mean is infinite"),
+    ("uniform init, infinite mean", lambda t: _edit(t, "bias_init_mean",
+                                                     "bias_init_mean = -inf\nbias_init_type = uniform"),
+     "DefaultGenome", "bias_init_mean", "must be finite under bias_init_type = uniform"),
+    ("uniform init, infinite mean and stdev",
+     lambda t: _edit(_edit(t, "weight_init_mean", "weight_init_mean = inf\nweight_init_type = uniform"),
+                     "weight_init_stdev", "weight_init_stdev = inf"),
+     "DefaultGenome", "weight_init_mean", "must be finite under weight_init_type = uniform"),
     ("seed out of range", lambda t: t.replace("[NEAT]\n", "[NEAT]\nseed = -1\n"), "NEAT", "seed",
+     "[0, 2^63 - 1]"),
+    ("seed past 64 bits", lambda t: t.replace("[NEAT]\n", f"[NEAT]\nseed = {2**63}\n"), "NEAT", "seed",
      "[0, 2^63 - 1]"),
     ("disable prob > 1",
      lambda t: t.replace("[DefaultGenome]\n", "[DefaultGenome]\nenabled_crossover_disable_prob = 2\n"),
@@ -198,6 +207,21 @@ def test_an_infinite_init_mean_within_finite_bounds_is_clamped_as_in_neat_python
     cfg = _load_text(tmp_path, _edit(_published_text(), "weight_init_mean", "weight_init_mean = inf"))
     genome = next(iter(Population(cfg, seed=0).population.values()))
     assert {c.weight for c in genome.connections.values()} == {cfg.genome.weight_max_value}
+
+
+def test_a_uniform_init_with_an_infinite_stdev_draws_across_the_bounds(tmp_path):
+    """uniform on [max(min, mean - 2 stdev), min(max, mean + 2 stdev)]: with stdev = inf, the bounds."""
+    from prosky.neat import Population
+    from prosky.neat.tables import TablePopulation
+
+    text = _edit(_published_text(), "weight_init_stdev",
+                 "weight_init_stdev = inf\nweight_init_type = uniform")
+    cfg = _load_text(tmp_path, text)
+    lo, hi = cfg.genome.weight_min_value, cfg.genome.weight_max_value
+    weights = [c.weight for g in Population(cfg, seed=0).population.values() for c in g.connections.values()]
+    tables = TablePopulation(cfg, seed=0)
+    weights += [c.weight for k in range(len(tables.ask())) for c in tables.genome(k).connections.values()]
+    assert all(lo <= w <= hi for w in weights) and max(weights) - min(weights) > 0.9 * (hi - lo)
 
 
 def test_optional_keys_take_neat_python_defaults(tmp_path):

@@ -228,8 +228,17 @@ class GenomeConfig:
             lo, hi = getattr(self, f"{a}_min_value"), getattr(self, f"{a}_max_value")
             _check(lo <= hi, s, f"{a}_max_value", f"must be >= {a}_min_value ({lo})", hi)
             mean, stdev = getattr(self, f"{a}_init_mean"), getattr(self, f"{a}_init_stdev")
-            _check(math.isfinite(mean) or math.isfinite(stdev), s, f"{a}_init_stdev", f"must be finite where "
-                   f"{a}_init_mean is infinite (the two draw NaN genes, which no bound clamps)", stdev)
+            kind = getattr(self, f"{a}_init_type").lower()
+            _check(any(w in kind for w in ("gauss", "normal", "uniform")), s, f"{a}_init_type",
+                   "must be gaussian, normal or uniform", kind)
+            if "gauss" in kind or "normal" in kind:  # (FloatAttr.gaussian_init)
+                _check(math.isfinite(mean) or math.isfinite(stdev), s, f"{a}_init_stdev", f"must be finite "
+                       f"where {a}_init_mean is infinite (the two draw NaN genes, which no bound clamps)",
+                       stdev)
+            else:  # uniform on [max(min, mean - 2 stdev), min(max, mean + 2 stdev)], not clamped
+                _check(math.isfinite(mean), s, f"{a}_init_mean", f"must be finite under {a}_init_type = "
+                       f"{kind} (uniform on mean +- 2 stdev, not clamped: it would draw NaN or infinite "
+                       "genes)", mean)
             if not (math.isfinite(lo) and math.isfinite(hi)):  # within finite bounds neat-python clamps
                 for k in (f"{a}_init_mean", f"{a}_init_stdev", f"{a}_mutate_power"):
                     v = getattr(self, k)
@@ -237,9 +246,6 @@ class GenomeConfig:
                            "is infinite (it would draw infinite or NaN genes)", v)
             for k in (f"{a}_init_stdev", f"{a}_mutate_power"):
                 _check(getattr(self, k) >= 0, s, k, "must be >= 0", getattr(self, k))
-            kind = getattr(self, f"{a}_init_type").lower()
-            _check(any(w in kind for w in ("gauss", "normal", "uniform")), s, f"{a}_init_type",
-                   "must be gaussian, normal or uniform", kind)
             attrs[a] = FloatAttr(*(getattr(self, f"{a}_{n}") for n in (
                 "init_mean", "init_stdev", "init_type", "replace_rate", "mutate_rate",
                 "mutate_power", "min_value", "max_value")))
