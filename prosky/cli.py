@@ -112,8 +112,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
 
 class Parser(argparse.ArgumentParser):
     """argparse's parser, taking every negative number as an option's value: 1e3's and inf's forms too
-    (argparse before Python 3.13 read ``--power-dbm -1e300`` or ``--rmin -inf`` as an option, "expected
-    one argument", so the value's own rule went unsaid)."""
+    (argparse reads ``--rmin -inf`` or ``--rmin -nan`` as an option, "expected one argument", and before
+    Python 3.13 ``--power-dbm -1e300`` as well, so the value's own rule went unsaid)."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

@@ -167,14 +167,19 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     junk.write_bytes(b"not a pickle")
     blocker = tmp_path / "file"
     blocker.write_text("x")
+    # keeps its best species from stagnating, so it would never restart
+    elitist = _ini(tmp_path, "elitist.ini", {"max_stagnation": "1000\nspecies_elitism = 2"})
     for extra, name in ((("--resume", str(junk), "--logdir", str(tmp_path / "r1")), "--resume"),
                         (("--logdir", str(blocker / "sub")), "--logdir"),
-                        (("--logdir", ""), "--logdir: must name a folder")):  # not the default folder
+                        (("--logdir", ""), "--logdir: must name a folder"),  # not the default folder
+                        (("--logdir", "  "), "--logdir: must name a folder"),
+                        (("--config", str(elitist), "--restart-after", "3", "--logdir", str(tmp_path / "r2")),
+                         "--restart-after: the config's species_elitism = 2")):
         p = prosky("train", "neat", "--generations", "2", "--pop-size", "8", "--compile", "off",
                    "--no-progress", *extra, check=False, cwd=tmp_path)
         assert p.returncode == 2, (p.stdout, p.stderr)
         assert name in p.stderr
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["file", "junk.pkl"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["elitist.ini", "file", "junk.pkl"]
 
 
 def test_a_logdir_without_room_for_its_files_is_refused_before_any_folder_is_made(tmp_path, capsys):
@@ -635,8 +640,8 @@ def test_train_neat_on_another_reward_carries_it_to_champion_and_resume(tmp_path
 
 
 def test_negative_numbers_in_any_form_are_values_not_options(capsys):
-    """argparse before 3.13 took -1e300 and -inf for options ("expected one argument"): each value now
-    reaches its own rule."""
+    """argparse takes -inf and -nan for options ("expected one argument"), and before 3.13 -1e300 too:
+    each value now reaches its own rule."""
     for value, rule in (("-1e300", "power_dbm: must lie in [-100.0, 100.0] dBm"), ("-inf", "must be finite"),
                         ("-NaN", "must be finite")):
         code, _, err = run_main(["evaluate", "soa", "--power-dbm", value], capsys)

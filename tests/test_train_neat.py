@@ -400,7 +400,11 @@ def test_restarted_populations_resume_as_they_ran(tmp_path, engine):
     first.run(4, checkpoint_every=1, checkpoint_path=tmp_path / "ck.pkl")
     resumed = NeatTrainer(scn, cfg, [2, 3], engine=engine)
     resumed.load_state(tmp_path / "ck.pkl")
+    later = [Extinctions(), Extinctions()]  # the populations must restart after the checkpoint too
+    for pop, c in zip(resumed.populations, later, strict=True):
+        pop.reporters.add(c)
     resumed.run(8)
+    assert sum(c.count for c in later) >= 1
     assert genome_state(resumed) == genome_state(straight)
     assert [p.best_genome.fitness for p in resumed.populations] == [
         p.best_genome.fitness for p in straight.populations]
