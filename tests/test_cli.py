@@ -581,7 +581,7 @@ def test_train_neat_stops_clearly_when_every_species_stagnates(tmp_path, capsys)
     again = last_json(stdout)
     assert again["generations"] == out["generations"] + 8 and not again["stopped_early"]
     assert again["fitness"] >= out["fitness"]  # the same seed's run up to the first restart
-    from prosky.train.neat_trainer import read_checkpoint
+    from prosky.train.checkpoint import read_checkpoint
 
     pop = read_checkpoint(logdir / "checkpoint.pkl")["populations"][0]
     assert pop.config.stagnation.max_stagnation == 1 and pop.config.neat.reset_on_extinction

@@ -438,7 +438,7 @@ def test_checkpoint_records_the_evaluation_mode_and_what_was_written(tmp_path):
 def test_a_checkpoint_resumes_only_on_its_device_type(tmp_path):
     """A CUDA env's random stream is a Philox generator's, a CPU env's a Mersenne Twister's (and the two
     devices round float32 differently): a checkpoint continues on the device type it ran on."""
-    from prosky.train.neat_trainer import checkpoint_device, read_checkpoint
+    from prosky.train.checkpoint import checkpoint_device, read_checkpoint
 
     scn, cfg = small(pop=8)
     NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
@@ -493,8 +493,18 @@ def test_trainer_arguments_are_checked_by_name():
     assert ev.compile is False
 
 
+class Unrebuildable:
+    """Pickles, and fails to load as a class changed since the file was written would."""
+
+    def __getstate__(self):
+        return {"x": 1}
+
+    def __setstate__(self, state):
+        raise TypeError("a class of another prosky")
+
+
 def test_damaged_checkpoints_are_named(tmp_path):
-    from prosky.train.neat_trainer import read_checkpoint
+    from prosky.train.checkpoint import read_checkpoint
 
     scn, cfg = small(pop=8)
     bad = tmp_path / "bad.pkl"
@@ -503,7 +513,11 @@ def test_damaged_checkpoints_are_named(tmp_path):
                                                                "env_steps", "history", "env_rng")}},
                          "is a damaged checkpoint (no populations)"),
                         ([1, 2], "is not a prosky training checkpoint"),
-                        (b"junk", "is not a readable checkpoint")):
+                        (b"junk", "is not a readable checkpoint (UnpicklingError: "),
+                        (b"\x80\x04\x8e" + b"\xff" * 8 + b".",  # a bytes object past any size
+                         "is not a readable checkpoint (OverflowError: "),
+                        (pickle.dumps({"populations": [Unrebuildable()]}),
+                         "is not a readable checkpoint (TypeError: a class of another prosky")):
         bad.write_bytes(state if isinstance(state, bytes) else pickle.dumps(state))
         with pytest.raises(ArgumentError) as e:
             read_checkpoint(bad)

@@ -18,8 +18,9 @@ from ..sim import UavNomaEnv, presets, rollout
 from ..sim.observation import describe
 from .allocator import keep_freed_memory
 from .champion import champion_meta, draw_topology, save_module
+from .checkpoint import read_checkpoint
 from .evaluate import champion_policy
-from .neat_trainer import NeatTrainer, neat_config_for, read_checkpoint, with_restarts
+from .neat_trainer import NeatTrainer, neat_config_for, with_restarts
 from .reporting import ProgressReporter, TensorBoardReporter
 
 
