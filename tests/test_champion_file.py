@@ -63,6 +63,18 @@ def test_a_module_that_does_not_fit_the_meta_is_refused(tmp_path, module, flaw):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_module_whose_scores_overflow_on_the_first_observation_is_refused(tmp_path):
+    """Finite at a zero observation, infinite at the scenario's first one (as huge weights give): the
+    file `evaluate model` would refuse is not written."""
+    module = torch.nn.Linear(11, 32, bias=False)
+    torch.nn.init.constant_(module.weight, 3e38)
+    assert torch.isfinite(module(torch.zeros(1, 11))).all()
+    with pytest.raises(ValueError, match=r"^module: returns non-finite scores for an observation of shape "
+                                         r"\[1, 11\]"):
+        save_module(module, tmp_path / "champion.pt", _meta())
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_another_preset_gets_the_inputs_the_champion_trained_on():
     """with_champion_inputs keeps the layout, and picks the obs_state that shows the same state (before or
     after each move) under the target's timing; a target that cannot show it is a ScenarioMismatch."""

@@ -11,7 +11,7 @@ import torch
 from ..atomic import write_atomic
 from ..devices import checked_device
 from ..errors import ArgumentError, MissingFileError
-from ..sim import Scenario
+from ..sim import Scenario, UavNomaEnv
 from ..sim.actions import action_table
 from ..sim.observation import describe, obs_dim
 
@@ -40,9 +40,9 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
 
     A ValueError naming `meta` or `module`, with nothing written, unless `load_champion` and
     `prosky evaluate model` could read the file back: meta as `champion_meta` makes it, and the module
-    mapping a zero observation [1, obs_dim] (on its device, in its float dtype) to finite float scores
-    [1, n_actions] (a genome compiled
-    with another config than the meta's scenario sizes would pick from the wrong actions)."""
+    mapping a zero observation and the scenario's first one, [1, obs_dim] each (on its device, in its float
+    dtype), to finite float scores [1, n_actions] (a genome compiled with another config than the meta's
+    scenario sizes would pick from the wrong actions; `evaluate model` checks the first observation)."""
     try:
         blob = json.dumps(meta, indent=1)
     except (TypeError, ValueError) as e:
@@ -56,11 +56,12 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
     tensors = [*scripted.parameters(), *scripted.buffers()]
     like = {"device": tensors[0].device, "dtype": next((t.dtype for t in tensors if t.is_floating_point()),
                                                        torch.float32)} if tensors else {}
-    with torch.no_grad():  # on the module's device, in its float dtype
-        flaw, cause = scores_flaw(scripted, torch.zeros(1, meta["observation"]["dim"], **like),
-                                  meta["actions"]["n_actions"])
-    if flaw:
-        raise ValueError(f"module: {flaw}") from cause
+    first, _ = UavNomaEnv(Scenario.from_dict(meta["scenario"]), num_envs=1, seed=0).reset()
+    for obs in (torch.zeros(1, meta["observation"]["dim"]), first):
+        with torch.no_grad():  # on the module's device, in its float dtype
+            flaw, cause = scores_flaw(scripted, obs.to(**like), meta["actions"]["n_actions"])
+        if flaw:
+            raise ValueError(f"module: {flaw}") from cause
 
     def write(p: Path) -> None:
         with warnings.catch_warnings():
