@@ -1,7 +1,7 @@
 """NEAT on plain Python objects, neat-python 2.0.0 compatible, with an ask/tell interface."""
 
 from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
-from prosky.neat.config import Config
+from prosky.neat.config import PUBLISHED_INI, Config
 from prosky.neat.feedforward import activate, node_evals, run_plan
 from prosky.neat.genes import ConnectionGene, NodeGene
 from prosky.neat.genome import Genome
@@ -20,6 +20,7 @@ from prosky.neat.species import Species, SpeciesSet
 __all__ = [
     "ACTIVATIONS",
     "AGGREGATIONS",
+    "PUBLISHED_INI",
     "CompleteExtinctionException",
     "Config",
     "ConfigError",

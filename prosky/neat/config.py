@@ -23,6 +23,7 @@ import os
 import types
 import typing
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from prosky.neat.sections import (
@@ -44,6 +45,9 @@ SECTIONS: dict[str, tuple[str, type]] = {
 }
 """INI section name -> (Config attribute, dataclass)."""
 _ATTR_TO_SECTION = {attr: name for name, (attr, _) in SECTIONS.items()}
+
+#: The published code's NEAT config (pop 50, ReLU, full_direct, ...), shipped with prosky, unchanged.
+PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
 _TRUE = ("1", "yes", "true", "on")
 _FALSE = ("0", "no", "false", "off")
 

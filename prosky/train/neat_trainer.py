@@ -13,7 +13,7 @@ import torch
 
 from ..atomic import write_atomic
 from ..errors import MAX_SEED, ArgumentError, as_integer, check_count
-from ..neat import CompleteExtinctionException, Config, ConfigError, Population
+from ..neat import PUBLISHED_INI, CompleteExtinctionException, Config, ConfigError, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
 from ..sim.metrics import energy_efficiency, sum_rate_gbps
@@ -26,7 +26,6 @@ ENGINES = {"tables": TablePopulation, "objects": Population}
 """NEAT engines: gene tables bred with numpy (the default), or the object engine (the reference, whose
 stream follows neat-python's draw by draw). Same rules; a seed gives a different run in each."""
 
-PUBLISHED_INI = Path(__file__).resolve().parent.parent / "data" / "prosky-published.ini"
 PUBLISHED_CODE_RULES = {"enabled_crossover_disable_prob": 0.0}
 """[DefaultGenome] values that make our engines breed as neat-python 0.92 (the only release of the
 published code's time) did where neat-python 2.0 changed the rule: crossover draws a gene's `enabled`
