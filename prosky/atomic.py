@@ -1,12 +1,28 @@
-"""Atomic file writes: write to a temporary file in the same folder, then rename over the target."""
+"""Atomic file writes: write to a temporary file in the same folder, then rename over the target.
+
+A symbolic link is followed (its target is replaced, the link stays), and a target that exists and is
+no regular file or folder (a device such as /dev/null, a FIFO, a socket) is written in place, as
+``open(path, "w")`` would: a rename would replace it with a plain file."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+
+def write_target(path: str | Path) -> tuple[Path, bool]:
+    """Where a write to `path` lands, and whether it goes there atomically: (its target, with symbolic
+    links followed; False where that is an existing special file, written in place)."""
+    target = Path(os.path.realpath(path))
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return target, True
+    return target, stat.S_ISREG(mode) or stat.S_ISDIR(mode)
 
 
 @contextlib.contextmanager
@@ -15,8 +31,11 @@ def atomic_path(path: str | Path, keep_name: bool = False) -> Iterator[Path]:
 
     With `keep_name` the temporary file has `path`'s own name, inside a temporary folder beside it
     (for writers that record the file name inside the file, as `torch.jit.save` names its archive's
-    root folder after it)."""
-    path = Path(path)
+    root folder after it). A link is followed and a special file yielded as it is (module docstring)."""
+    path, atomic = write_target(path)
+    if not atomic:
+        yield path
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     folder = None
     if keep_name:

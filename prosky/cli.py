@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from .atomic import write_target
 from .errors import MAX_SEED, ArgumentError  # MAX_SEED: --seed, --seeds' last, --layout-seed
 
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
@@ -22,6 +23,8 @@ FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-u
 #: Scenario.MAX_REWARD_WEIGHT as the help shows it (a literal: importing prosky.sim here would import
 #: torch before every --help; tests/test_cli.py checks the two agree).
 REWARD_WEIGHT_RANGE_TEXT = "1e+06"
+#: Scenario's POWER_DBM_RANGE as the help shows it (a literal, as above; checked by the same test).
+POWER_DBM_RANGE_TEXT = "[-100, 100]"
 
 #: The reward options: scenario field -> (option, help).
 REWARD_OPTIONS = {
@@ -91,7 +94,8 @@ def thread_count(text: str) -> int:
 def _common(p: argparse.ArgumentParser, scenario_default: str | None = "reference_code",
             scenario_help: str = "preset name: reference_code, paper or random_layout") -> None:
     p.add_argument("--scenario", default=scenario_default, help=scenario_help)
-    p.add_argument("--power-dbm", type=finite_float, default=None, help="transmit power P_T, dBm")
+    p.add_argument("--power-dbm", type=finite_float, default=None,
+                   help=f"transmit power P_T, dBm, in {POWER_DBM_RANGE_TEXT} (default: the scenario's)")
     p.add_argument("--rmin", type=finite_float, default=None, help="minimum SE R_min/W, bit/s/Hz (>= 0)")
     p.add_argument("--reward", choices=("paper", "reference_code"), default=None,
                    help="the reward's form (default: the scenario's): paper, the paper's equation (SE of "
@@ -187,12 +191,15 @@ def build_parser() -> argparse.ArgumentParser:
                           "scenario)")
     model.add_argument("--trace", default=None, help="write the episode's actions and per-step SE as JSON")
 
-    bench = sub.add_parser("bench", help="quick env and population-forward throughput")
-    bench.add_argument("--num-envs", type=positive_int, nargs="+", default=[50, 500, 5000])
-    bench.add_argument("--steps", type=int_at_least(2), default=100)
-    bench.add_argument("--device", default="cpu")
-    bench.add_argument("--threads", type=thread_count, default=1)
-    bench.add_argument("--json", action="store_true")
+    bench = sub.add_parser("bench", help="quick env throughput: env steps/s of random actions on "
+                                         "reference_code")
+    bench.add_argument("--num-envs", type=positive_int, nargs="+", default=[50, 500, 5000],
+                       help="batch sizes to time, one after another (default: 50 500 5000)")
+    bench.add_argument("--steps", type=int_at_least(2), default=100,
+                       help="steps a batch size, the first untimed (default: 100)")
+    bench.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
+    bench.add_argument("--threads", type=thread_count, default=1, help="torch intra-op threads")
+    bench.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
     return parser
 
 
@@ -256,7 +263,12 @@ def _check_writable(path: Path, option: str) -> None:
         raise CliError(f"argument {option}: cannot write {path} ({e.strerror or e})") from e
     if path.is_dir():
         raise CliError(f"argument {option}: {path} is a folder; give a file name")
-    parent = path.parent
+    target, atomic = write_target(path)  # (a link's target; a device or FIFO is written in place)
+    if not atomic:
+        if not os.access(target, os.W_OK):
+            raise CliError(f"argument {option}: cannot write {path}: {target} is not writable")
+        return
+    parent = target.parent
     if not parent.is_dir():
         raise CliError(f"argument {option}: cannot write {path}: no folder {parent}")
     if not os.access(parent, os.W_OK | os.X_OK):
@@ -326,6 +338,7 @@ def cmd_bench(args: argparse.Namespace) -> dict:
 
     from .sim import UavNomaEnv, presets
 
+    t_start = time.perf_counter()
     dev = _device(args.device)
     scn = presets.reference_code()
     rows = []
@@ -341,7 +354,8 @@ def cmd_bench(args: argparse.Namespace) -> dict:
             torch.cuda.synchronize()
         dt = time.perf_counter() - t0
         rows.append({"num_envs": b, "env_steps_per_s": b * (args.steps - 1) / dt})
-    return {"bench": rows, "threads": torch.get_num_threads()}
+    return {"bench": rows, "threads": torch.get_num_threads(), "env_steps": sum(args.num_envs) * args.steps,
+            "wall_s": time.perf_counter() - t_start}
 
 
 def _print_human(out: dict) -> None:
@@ -383,17 +397,35 @@ def main(argv: list[str] | None = None) -> int:
                        "or users) needs less\n")
     except RunStopped as e:  # the summary of what was done still goes out, then a non-zero exit
         out, stopped = e.out, str(e)
+    text = None
     if args.json:
         try:
             text = json.dumps(out, default=_json_default, allow_nan=False)
         except ValueError as e:  # a NaN or inf result is a bug, never valid JSON output
             parser.exit(1, f"prosky: error: non-finite value in the result ({e})\n")
-        print(text)
-    else:
-        _print_human(out)
+    try:
+        if text is not None:
+            print(text)
+        else:
+            _print_human(out)
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader went away (`prosky ... | head`): nothing more to say to anyone
+        _drop_stdout()
+        return 1
+    except OSError as e:  # a full disk under a redirected stdout
+        _drop_stdout()
+        parser.exit(1, f"prosky: error: cannot write the result to stdout ({e.strerror or e})\n")
     if stopped:
         parser.exit(1, f"prosky: error: {stopped}\n")
     return 0
+
+
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush of what could not be written
+    raises nothing more at exit."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 #: torch's words where a tensor's size, the product of counts that each fit in 64 bits, does not.

@@ -37,3 +37,34 @@ def test_champion_archive_is_named_after_its_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["champion.pt"]
     module, meta = load_champion(path)
     assert meta["actions"]["n_actions"] == 32 and module(torch.zeros(2, 11)).shape == (2, 32)
+
+
+def test_a_link_is_followed_and_a_fifo_written_in_place(tmp_path):
+    """A rename would replace a symbolic link, or a special file such as a FIFO or /dev/null, with a plain
+    file: the link's target is replaced instead, and a special file is written as it is."""
+    import os
+    import stat
+    import threading
+
+    target = tmp_path / "real" / "out.json"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    assert write_atomic(link, lambda p: p.write_text("new")) == link
+    assert link.is_symlink() and target.read_text() == "new"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["out.json"]
+    dangling = tmp_path / "dangling.json"  # a link to a file not there yet: the file is made there
+    dangling.symlink_to(tmp_path / "real" / "later.json")
+    write_atomic(dangling, lambda p: p.write_text("made"))
+    assert dangling.is_symlink() and (tmp_path / "real" / "later.json").read_text() == "made"
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()))
+    reader.start()
+    write_atomic(fifo, lambda p: p.write_text("through the pipe"))
+    reader.join(timeout=30)
+    assert got == ["through the pipe"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling.json", "link.json", "pipe", "real"]

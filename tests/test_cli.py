@@ -143,12 +143,14 @@ def test_more_bad_arguments_name_the_argument(args, names, tmp_path, capsys, mon
 
 
 def test_reward_weight_help_shows_the_scenario_bound(capsys):
-    from prosky.cli import REWARD_WEIGHT_RANGE_TEXT
-    from prosky.sim.scenario import MAX_REWARD_WEIGHT
+    from prosky.cli import POWER_DBM_RANGE_TEXT, REWARD_WEIGHT_RANGE_TEXT
+    from prosky.sim.scenario import MAX_REWARD_WEIGHT, POWER_DBM_RANGE
 
     assert float(REWARD_WEIGHT_RANGE_TEXT) == MAX_REWARD_WEIGHT
+    assert POWER_DBM_RANGE_TEXT == f"[{POWER_DBM_RANGE[0]:g}, {POWER_DBM_RANGE[1]:g}]"
     code, out, _ = run_main(["evaluate", "oracle", "--help"], capsys)
     assert code == 0 and " ".join(out.split()).count(f"in [0, {REWARD_WEIGHT_RANGE_TEXT}]") == 3, out
+    assert f"dBm, in {POWER_DBM_RANGE_TEXT}" in " ".join(out.split()), out
 
 
 def test_choice_options_offer_the_scenario_choices():
@@ -225,11 +227,19 @@ def test_resume_continues_to_the_same_result(tmp_path, capsys):
     code, _, err = run_main([*common, "--generations", "4", "--logdir", str(tmp_path / "b")], capsys)
     assert code == 2 and "error: argument --logdir:" in err, err
     assert "already holds a run (checkpoint.pkl, champion.pt, champion.png, events.out." in err
+    assert f"or --resume {tmp_path / 'b' / 'checkpoint.pkl'} to continue" in err
+    logs_only = tmp_path / "logs"  # event files and no checkpoint: nothing to offer --resume for
+    logs_only.mkdir()
+    for event in (tmp_path / "b").glob("events.out.tfevents.*"):
+        (logs_only / event.name).write_bytes(event.read_bytes())
+    code, _, err = run_main([*common, "--generations", "4", "--logdir", str(logs_only)], capsys)
+    assert code == 2 and "already holds a run (events.out." in err and "--resume" not in err, err
     code, out, err = run_main([*common, *resume, str(tmp_path / "b")], capsys)
     there = last_json(out)
     assert code == 0 and there["fitness"] == straight["fitness"] and there["checkpoint"] == ck
     assert len(list((tmp_path / "b").glob("events.out.tfevents.*"))) == 2
     assert not {"d", "e", "f"} & {p.name for p in tmp_path.iterdir()}, "refused runs left folders"
+    assert sorted(p.name for p in logs_only.iterdir()) == sorted(e.name for e in logs_only.glob("events*"))
 
 
 def test_compile_auto_follows_a_resumed_checkpoint():
@@ -243,9 +253,27 @@ def test_compile_auto_follows_a_resumed_checkpoint():
     assert compile_mode("off", 1000) is False
 
 
+def test_a_stdout_that_takes_no_more_ends_with_a_message_not_a_traceback(tmp_path):
+    """A full disk under the redirected stdout exits 1 saying so; a reader that went away (`| head`)
+    exits 1 quietly."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    command = [sys.executable, "-m", "prosky.cli", "evaluate", "soa", "--json"]
+    if os.path.exists("/dev/full"):
+        with open("/dev/full", "w") as full:
+            p = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+        assert p.returncode == 1 and "prosky: error: cannot write the result to stdout (No space left on " \
+            "device)" in p.stderr and "Traceback" not in p.stderr, p.stderr
+    r, w = os.pipe()
+    os.close(r)  # no reader: the first write gets EPIPE
+    p = subprocess.run(command, stdout=w, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+    os.close(w)
+    assert p.returncode == 1 and p.stderr == "", p.stderr
+
+
 def test_bench_runs():
-    out = last_json(prosky("bench", "--num-envs", "8", "--steps", "5", "--json"))
+    out = last_json(prosky("bench", "--num-envs", "8", "3", "--steps", "5", "--json"))
     assert out["bench"][0]["num_envs"] == 8 and out["bench"][0]["env_steps_per_s"] > 0
+    assert out["env_steps"] == 55 and out["wall_s"] > 0 and len(out["bench"]) == 2
 
 
 def test_train_neat_tiny_then_evaluate_model(tmp_path):
@@ -356,6 +384,18 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
     code, out, err = run_main(["evaluate", "model", champion, "--trace", champion], capsys)
     assert code == 2 and "error: argument --trace: " in err and "is the champion file itself" in err, err
     assert torch.jit.load(champion) is not None
+    # a trace into a FIFO (or /dev/stdout) is written through it, and the FIFO stays one
+    import stat
+    import threading
+
+    fifo = tmp_path / "trace.fifo"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(json.loads(fifo.read_text())))
+    reader.start()
+    code, out, err = run_main(["evaluate", "model", champion, "--trace", str(fifo), "--json"], capsys)
+    reader.join(timeout=60)
+    assert code == 0 and got and len(got[0]["actions"]) == 300 and stat.S_ISFIFO(os.stat(fifo).st_mode), err
     # a file that is no TorchScript archive: the argument named once
     junk = tmp_path / "junk.pt"
     junk.write_text("not a champion")

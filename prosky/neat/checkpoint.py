@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import os
 import pickle
-import tempfile
+import stat
+from pathlib import Path
 from typing import TYPE_CHECKING
+
+from prosky.atomic import write_atomic
 
 if TYPE_CHECKING:
     from prosky.neat.population import Population
@@ -19,25 +22,22 @@ FORMAT = "prosky.neat.checkpoint/1"
 
 
 def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> None:
-    """Pickle ``population`` to a temp file in path's folder, fsync, then os.replace onto path."""
+    """Pickle ``population`` to a temp file in path's folder, fsync, then rename it onto path
+    (`prosky.atomic`)."""
     path = os.fspath(path)
     if not path:
         raise ValueError("path: give the checkpoint a file name (got an empty path)")
     if os.path.isdir(path):
         raise IsADirectoryError(f"{path} is a folder; give the checkpoint a file name")
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)  # as NeatTrainer.save and save_module do
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".ckpt", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
             pickle.dump({"format": FORMAT, "population": population}, f, protocol=pickle.HIGHEST_PROTOCOL)
             f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+            if stat.S_ISREG(os.fstat(f.fileno()).st_mode):  # (a FIFO or a device takes no fsync)
+                os.fsync(f.fileno())
+
+    write_atomic(path, write)
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> Population:

@@ -87,8 +87,9 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
     if resume and Path(resume).resolve().parent == logdir.resolve():
         return  # continuing that folder's own run
     shown = ", ".join(held[:4]) + (f" and {len(held) - 4} more" if len(held) > 4 else "")
-    raise ArgumentError(f"--logdir: {logdir} already holds a run ({shown}); give a new folder, or "
-                        f"--resume {logdir / 'checkpoint.pkl'} to continue that run there")
+    ck = logdir / "checkpoint.pkl"
+    raise ArgumentError(f"--logdir: {logdir} already holds a run ({shown}); give a new folder"
+                        + (f", or --resume {ck} to continue that run there" if ck.is_file() else ""))
 
 
 def champion_episode(genome, config, scenario, device) -> dict:
