@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
@@ -15,14 +16,38 @@ from pathlib import Path
 
 
 def write_target(path: str | Path) -> tuple[Path, bool]:
-    """Where a write to `path` lands, and whether it goes there atomically: (its target, with symbolic
-    links followed; False where that is an existing special file, written in place)."""
-    target = Path(os.path.realpath(path))
+    """Where a write to `path` lands, and whether it goes there atomically: (its target with symbolic
+    links followed, True) for a regular file or one not there yet; (`path` as given, False) for an
+    existing special file, and for a name that reaches an open file through /proc/<pid>/fd/N
+    (/dev/stdout, /dev/fd/N), both written in place."""
     try:
-        mode = os.stat(target).st_mode
-    except FileNotFoundError:
-        return target, True
-    return target, stat.S_ISREG(mode) or stat.S_ISDIR(mode)
+        opened = os.stat(path)  # what open(path) would reach
+    except (FileNotFoundError, NotADirectoryError):
+        return Path(os.path.realpath(path)), True  # a new file (a dangling link's target); the writer fails
+    special = not (stat.S_ISREG(opened.st_mode) or stat.S_ISDIR(opened.st_mode))
+    if special or _through_a_descriptor(path):
+        return Path(path), False
+    return Path(os.path.realpath(path)), True
+
+
+#: A process's folder of open file descriptors, whose entries link to what each one has open.
+_FD_FOLDER = re.compile(r"^/proc/[^/]+(/task/[^/]+)?/fd$")
+
+
+def _through_a_descriptor(path: str | Path) -> bool:
+    """Whether the links `path` follows pass through a /proc/<pid>/fd/N entry (which reaches the file an
+    open descriptor holds, a file that a rename onto its name would replace under that descriptor)."""
+    p = os.path.abspath(path)
+    for _ in range(40):  # (the kernel's own limit on the links a name may follow)
+        head, name = os.path.split(p)
+        head = os.path.realpath(head)
+        if _FD_FOLDER.match(head):
+            return True
+        p = os.path.join(head, name)
+        if not os.path.islink(p):
+            return False
+        p = os.path.join(head, os.readlink(p))
+    return False
 
 
 @contextlib.contextmanager

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -403,29 +404,41 @@ def main(argv: list[str] | None = None) -> int:
             text = json.dumps(out, default=_json_default, allow_nan=False)
         except ValueError as e:  # a NaN or inf result is a bug, never valid JSON output
             parser.exit(1, f"prosky: error: non-finite value in the result ({e})\n")
+    unwritten = _write_result(out, text)
+    if stopped:
+        parser.exit(1, f"prosky: error: {stopped}\n")
+    if unwritten is not None:
+        parser.exit(1, unwritten and f"prosky: error: {unwritten}\n")
+    return 0
+
+
+def _write_result(out: dict, text: str | None) -> str | None:
+    """Print the result (`text`, its JSON, or else `out` for people); None once it is out, else why it
+    is not: '' where stdout's reader went away (`prosky ... | head`: nothing more to say to anyone)."""
+    if sys.stdout is None:  # (Python's stdout where the shell closed it, `>&-`)
+        return "stdout is closed: the result was not written"
     try:
         if text is not None:
             print(text)
         else:
             _print_human(out)
         sys.stdout.flush()
-    except BrokenPipeError:  # the reader went away (`prosky ... | head`): nothing more to say to anyone
+    except BrokenPipeError:
         _drop_stdout()
-        return 1
+        return ""
     except OSError as e:  # a full disk under a redirected stdout
         _drop_stdout()
-        parser.exit(1, f"prosky: error: cannot write the result to stdout ({e.strerror or e})\n")
-    if stopped:
-        parser.exit(1, f"prosky: error: {stopped}\n")
-    return 0
+        return f"cannot write the result to stdout ({e.strerror or e})"
+    return None
 
 
 def _drop_stdout() -> None:
     """Point stdout at /dev/null, so that the interpreter's last flush of what could not be written
     raises nothing more at exit."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
-    os.close(devnull)
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 #: torch's words where a tensor's size, the product of counts that each fit in 64 bits, does not.

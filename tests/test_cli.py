@@ -254,8 +254,8 @@ def test_compile_auto_follows_a_resumed_checkpoint():
 
 
 def test_a_stdout_that_takes_no_more_ends_with_a_message_not_a_traceback(tmp_path):
-    """A full disk under the redirected stdout exits 1 saying so; a reader that went away (`| head`)
-    exits 1 quietly."""
+    """A full disk under the redirected stdout exits 1 saying so, as does a closed stdout; a reader that
+    went away (`| head`) exits 1 quietly."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     command = [sys.executable, "-m", "prosky.cli", "evaluate", "soa", "--json"]
     if os.path.exists("/dev/full"):
@@ -268,6 +268,9 @@ def test_a_stdout_that_takes_no_more_ends_with_a_message_not_a_traceback(tmp_pat
     p = subprocess.run(command, stdout=w, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
     os.close(w)
     assert p.returncode == 1 and p.stderr == "", p.stderr
+    p = subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                       timeout=300, preexec_fn=lambda: os.close(1))  # the shell's `>&-`
+    assert p.returncode == 1 and p.stderr == "prosky: error: stdout is closed: the result was not written\n"
 
 
 def test_bench_runs():
@@ -296,6 +299,16 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     t = json.loads(trace.read_text())
     assert len(t["actions"]) == 300 and len(t["se"]) == 300 and len(t["se"][0]) == 4
     assert t["scenario"]["name"] == "reference_code" and t["scenario"]["distance"] == "reference_code"
+    # --trace /dev/stdout: the trace goes out on stdout before the result's line, into a pipe or a file
+    command = [sys.executable, "-m", "prosky.cli", "evaluate", "model", str(champion), "--trace",
+               "/dev/stdout", "--json"]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    piped = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300).stdout
+    with open(tmp_path / "out.txt", "w") as f:
+        subprocess.run(command, stdout=f, env=env, timeout=300, check=True)
+    for text in (piped, (tmp_path / "out.txt").read_text()):
+        lines = text.strip().splitlines()
+        assert json.loads(lines[-2])["actions"] == t["actions"] and last_json(text)["trace"] == "/dev/stdout"
     # the same champion on another power level still runs and reports the override
     ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
     assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]
@@ -320,7 +333,8 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
                         (("--trace", str(tmp_path)), "--trace"),
                         (("--trace", str(tmp_path / "no" / "t.json")), "--trace"),
                         (("--trace", "/proc/prosky-test-trace.json"), "--trace"),
-                        (("--trace", str(tmp_path / ("t" * 300))), "--trace")):
+                        (("--trace", str(tmp_path / ("t" * 300))), "--trace"),
+                        (("--trace", str(Path(champion) / "t.json")), "--trace")):  # under a file
         code, out, err = run_main(["evaluate", "model", champion, *extra, "--json"], capsys)
         assert code == 2 and f"error: argument {name}:" in err and out == "", err
     # a damaged prosky.json is named as such

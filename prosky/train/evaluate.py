@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import errno
 import json
+import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -60,6 +62,15 @@ def _check_scores(module: torch.nn.Module, env: UavNomaEnv, path: str | Path) ->
         raise ArgumentError(f"champion: {path}'s module {flaw}") from cause
 
 
+def _is_stdout(path: str | Path) -> bool:
+    """Whether `path` is the file or pipe this process's stdout writes to (a file written there by name
+    would overwrite what stdout writes, or be overwritten by it)."""
+    try:
+        return os.path.samestat(os.stat(path), os.fstat(sys.stdout.fileno()))
+    except (OSError, ValueError, AttributeError):  # no such file; a stdout that is closed or no file
+        return False
+
+
 def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario] | None = None,
                       device: torch.device | str = "cpu", trace: str | Path | None = None) -> dict:
     """One greedy episode of the champion at `path`; `scenario(stored)` may replace its stored scenario
@@ -84,8 +95,13 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
     if trace is not None:
         data = {**out, "scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
                 "se": res.se_trace[:, 0].tolist()}
+        text = json.dumps(data) + "\n"
         try:
-            write_text_atomic(trace, json.dumps(data))
+            if _is_stdout(trace):  # (--trace /dev/stdout, or the file stdout goes to): in order, on stdout
+                sys.stdout.write(text)
+                sys.stdout.flush()
+            else:
+                write_text_atomic(trace, text)
         except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
             if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):  # the disk's failure, not the argument's
                 raise
