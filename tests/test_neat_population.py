@@ -121,11 +121,15 @@ def test_config_and_seed_are_checked_by_name(engine, tmp_path):
         pop.save(tmp_path)
     with pytest.raises(ValueError, match="path: give the checkpoint a file name"):
         pop.save("")
-    # a class's own error while unpickling is not disguised as "not a checkpoint"
+    # a class's own error while unpickling (a Random's state damaged, say) is named, with the path, and
+    # chained as the cause
     broken = tmp_path / "broken.pkl"
     broken.write_bytes(pickle.dumps({"format": "prosky.neat.checkpoint/1", "population": FailsToLoad()}))
-    with pytest.raises(RuntimeError, match="a bug in __setstate__"):
+    rebuild = "rebuild \\(RuntimeError: a bug in __setstate__\\)"
+    with pytest.raises(ValueError, match=f"broken.pkl is not a prosky NEAT checkpoint .* that can be "
+                                         f"restored: .*fail to {rebuild}") as e:
         cls.restore(broken)
+    assert isinstance(e.value.__cause__, RuntimeError)
 
 
 class FailsToLoad:

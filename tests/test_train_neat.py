@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -558,6 +559,25 @@ def test_damaged_checkpoints_are_named(tmp_path):
         bad.write_bytes(pickle.dumps({**state, **change}))
         with pytest.raises(ArgumentError, match=re.escape(f"{bad} is a damaged checkpoint (extinct: ")):
             read_checkpoint(bad)
+
+
+def test_a_checkpoint_that_cannot_be_read_is_the_argument_s_fault_and_a_failing_disk_is_not(
+        tmp_path, monkeypatch):
+    import errno
+
+    from prosky.train.checkpoint import read_checkpoint
+
+    path = tmp_path / "ck.pkl"
+    path.write_bytes(b"x")
+    for number, raised in ((errno.EACCES, ArgumentError), (errno.EIO, OSError)):
+        def refuse(self, number=number):
+            raise OSError(number, os.strerror(number))
+
+        monkeypatch.setattr(Path, "read_bytes", refuse)
+        with pytest.raises(raised, match=os.strerror(number)) as e:
+            read_checkpoint(path)
+        assert (type(e.value) is ArgumentError) == (number == errno.EACCES)
+        assert str(e.value).startswith(f"--resume: cannot read {path}") == (number == errno.EACCES)
 
 
 def test_resume_of_another_scenario_names_the_scenario_not_the_config(tmp_path):

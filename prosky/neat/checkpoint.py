@@ -42,15 +42,14 @@ def save_checkpoint(population: Population, path: str | os.PathLike[str]) -> Non
 
 def load_checkpoint(path: str | os.PathLike[str]) -> Population:
     """The Population stored by ``save_checkpoint``."""
-    with open(path, "rb") as f:
-        try:
-            data = pickle.load(f)
-        except Exception as e:
-            if e.__traceback__ is not None and e.__traceback__.tb_next is not None:
-                raise  # raised in Python code the file calls (a class's __setstate__): its own error
-            # raised by the unpickler itself: no pickle, or a cut or damaged one
-            raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}): it is no pickle "
-                             f"or is cut short or damaged ({e.__class__.__name__}: {e})") from e
+    with open(path, "rb") as f:  # (an error reading the file is the file system's, raised as it is)
+        raw = f.read()
+    try:
+        data = pickle.loads(raw)
+    except Exception as e:  # no pickle, a cut or damaged one, or objects that fail to rebuild
+        raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT}) that can be "
+                         f"restored: it is no pickle, is cut short or damaged, or holds objects that fail to "
+                         f"rebuild ({e.__class__.__name__}: {e})") from e
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{os.fspath(path)} is not a prosky NEAT checkpoint ({FORMAT})")
     return data["population"]

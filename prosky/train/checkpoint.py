@@ -3,6 +3,7 @@ writes (the fields, their types and sizes), with an ArgumentError naming the fil
 
 from __future__ import annotations
 
+import errno
 import pickle
 from pathlib import Path
 
@@ -33,7 +34,13 @@ def read_checkpoint(path: str | Path) -> dict:
     if not path.is_file():
         raise MissingFileError(f"--resume: no checkpoint at {path}")
     try:
-        state = pickle.loads(path.read_bytes())
+        raw = path.read_bytes()
+    except OSError as e:
+        if e.errno in (errno.EIO, errno.ENOSPC, errno.EDQUOT):  # the disk's failure, not the argument's
+            raise
+        raise ArgumentError(f"--resume: cannot read {path} ({e.strerror or e})") from e
+    try:
+        state = pickle.loads(raw)
     except Exception as e:  # no pickle, a cut or damaged one, or one of classes this prosky cannot rebuild
         raise ArgumentError(f"--resume: {path} is not a readable checkpoint ({e.__class__.__name__}: "
                             f"{str(e):.100})") from e
