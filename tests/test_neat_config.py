@@ -165,11 +165,8 @@ BROKEN = [
      "DefaultGenome", "weight_init_stdev", "finite where weight_init_mean is infinite"),
     ("uniform init, infinite mean", lambda t: _edit(t, "bias_init_mean",
                                                      "bias_init_mean = -inf\nbias_init_type = uniform"),
-     "DefaultGenome", "bias_init_mean", "must be finite under bias_init_type = uniform"),
-    ("uniform init, infinite mean and stdev",
-     lambda t: _edit(_edit(t, "weight_init_mean", "weight_init_mean = inf\nweight_init_type = uniform"),
-                     "weight_init_stdev", "weight_init_stdev = inf"),
-     "DefaultGenome", "weight_init_mean", "must be finite under weight_init_type = uniform"),
+     "DefaultGenome", "bias_init_mean", "must leave a finite interval under bias_init_type = uniform: "
+     "max(bias_min_value, mean - 2 stdev) to min(bias_max_value, mean + 2 stdev) is [-30.0, -inf]"),
     ("seed out of range", lambda t: t.replace("[NEAT]\n", "[NEAT]\nseed = -1\n"), "NEAT", "seed",
      "[0, 2^63 - 1]"),
     ("seed past 64 bits", lambda t: t.replace("[NEAT]\n", f"[NEAT]\nseed = {2**63}\n"), "NEAT", "seed",
@@ -214,14 +211,17 @@ def test_a_uniform_init_with_an_infinite_stdev_draws_across_the_bounds(tmp_path)
     from prosky.neat import Population
     from prosky.neat.tables import TablePopulation
 
-    text = _edit(_published_text(), "weight_init_stdev",
-                 "weight_init_stdev = inf\nweight_init_type = uniform")
-    cfg = _load_text(tmp_path, text)
-    lo, hi = cfg.genome.weight_min_value, cfg.genome.weight_max_value
-    weights = [c.weight for g in Population(cfg, seed=0).population.values() for c in g.connections.values()]
-    tables = TablePopulation(cfg, seed=0)
-    weights += [c.weight for k in range(len(tables.ask())) for c in tables.genome(k).connections.values()]
-    assert all(lo <= w <= hi for w in weights) and max(weights) - min(weights) > 0.9 * (hi - lo)
+    for mean in ("0.0", "inf", "-inf"):  # (mean -+ 2 stdev is NaN on one side, which max / min pass over)
+        text = _edit(_edit(_published_text(), "weight_init_stdev",
+                           "weight_init_stdev = inf\nweight_init_type = uniform"),
+                     "weight_init_mean", f"weight_init_mean = {mean}")
+        cfg = _load_text(tmp_path, text)
+        lo, hi = cfg.genome.weight_min_value, cfg.genome.weight_max_value
+        weights = [c.weight for g in Population(cfg, seed=0).population.values()
+                   for c in g.connections.values()]
+        tables = TablePopulation(cfg, seed=0)
+        weights += [c.weight for k in range(len(tables.ask())) for c in tables.genome(k).connections.values()]
+        assert all(lo <= w <= hi for w in weights) and max(weights) - min(weights) > 0.9 * (hi - lo), mean
 
 
 def test_optional_keys_take_neat_python_defaults(tmp_path):

@@ -235,10 +235,12 @@ class GenomeConfig:
                 _check(math.isfinite(mean) or math.isfinite(stdev), s, f"{a}_init_stdev", f"must be finite "
                        f"where {a}_init_mean is infinite (the two draw NaN genes, which no bound clamps)",
                        stdev)
-            else:  # uniform on [max(min, mean - 2 stdev), min(max, mean + 2 stdev)], not clamped
-                _check(math.isfinite(mean), s, f"{a}_init_mean", f"must be finite under {a}_init_type = "
-                       f"{kind} (uniform on mean +- 2 stdev, not clamped: it would draw NaN or infinite "
-                       "genes)", mean)
+            else:  # uniform on [max(min, mean - 2 stdev), min(max, mean + 2 stdev)] as FloatAttr.init
+                ends = (max(lo, mean - 2 * stdev), min(hi, mean + 2 * stdev))  # draws it, not clamped
+                _check(all(math.isfinite(e) for e in ends), s, f"{a}_init_mean", f"must leave a finite "
+                       f"interval under {a}_init_type = {kind}: max({a}_min_value, mean - 2 stdev) to "
+                       f"min({a}_max_value, mean + 2 stdev) is {list(ends)}, which draws NaN or infinite "
+                       "genes", mean)
             if not (math.isfinite(lo) and math.isfinite(hi)):  # within finite bounds neat-python clamps
                 for k in (f"{a}_init_mean", f"{a}_init_stdev", f"{a}_mutate_power"):
                     v = getattr(self, k)
