@@ -239,6 +239,11 @@ def main() -> None:
         config = neat_config_for(presets.reference_code(observation=args.observation), args.config)
     except (OSError, ValueError) as e:
         ap.error(f"--config: {e}")
+    if args.pop_size is not None:
+        try:
+            config = config.with_overrides({"NEAT": {"pop_size": args.pop_size}})
+        except ValueError as e:
+            ap.error(f"--pop-size: {e}")
     if args.restart_after is not None:
         try:
             with_restarts(config, args.restart_after)

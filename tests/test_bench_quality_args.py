@@ -20,6 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
     (("--restart-after", "3", "--config", "ELITIST"), "--restart-after: the config's species_elitism = 2"),
     (("--config", "MISSING"), "--config: "),
     (("--disable-prob", "0.5", "--engine", "neat-python"), "--disable-prob: neat-python breeds"),
+    (("--pop-size", "0"), "--pop-size: [NEAT] pop_size"),
 ])
 def test_bad_options_exit_2_naming_the_option_before_any_row(tmp_path, extra, message):
     elitist = tmp_path / "elitist.ini"

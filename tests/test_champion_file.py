@@ -73,6 +73,13 @@ def test_a_module_whose_scores_overflow_on_the_first_observation_is_refused(tmp_
                                          r"\[1, 11\]"):
         save_module(module, tmp_path / "champion.pt", _meta())
     assert list(tmp_path.iterdir()) == []
+    # finite in float64, infinite in float32, as `evaluate model` runs a champion
+    module = torch.nn.Linear(11, 32, bias=False).double()
+    torch.nn.init.constant_(module.weight, 1e300)
+    with pytest.raises(ValueError, match=r"^module: returns non-finite scores .* in float32, as prosky "
+                                         r"evaluate model runs it"):
+        save_module(module, tmp_path / "champion.pt", _meta())
+    assert list(tmp_path.iterdir()) == [] and module.weight.dtype == torch.float64  # the module unchanged
 
 
 def test_another_preset_gets_the_inputs_the_champion_trained_on():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import warnings
 from pathlib import Path
@@ -41,8 +42,9 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
     A ValueError naming `meta` or `module`, with nothing written, unless `load_champion` and
     `prosky evaluate model` could read the file back: meta as `champion_meta` makes it, and the module
     mapping a zero observation and the scenario's first one, [1, obs_dim] each (on its device, in its float
-    dtype), to finite float scores [1, n_actions] (a genome compiled with another config than the meta's
-    scenario sizes would pick from the wrong actions; `evaluate model` checks the first observation)."""
+    dtype and in float32), to finite float scores [1, n_actions] (a genome compiled with another config
+    than the meta's scenario sizes would pick from the wrong actions; `evaluate model` runs it in float32
+    and checks the first observation)."""
     try:
         blob = json.dumps(meta, indent=1)
     except (TypeError, ValueError) as e:
@@ -57,11 +59,18 @@ def save_module(module: torch.nn.Module, path: str | Path, meta: dict) -> Path:
     like = {"device": tensors[0].device, "dtype": next((t.dtype for t in tensors if t.is_floating_point()),
                                                        torch.float32)} if tensors else {}
     first, _ = UavNomaEnv(Scenario.from_dict(meta["scenario"]), num_envs=1, seed=0).reset()
-    for obs in (torch.zeros(1, meta["observation"]["dim"]), first):
-        with torch.no_grad():  # on the module's device, in its float dtype
-            flaw, cause = scores_flaw(scripted, obs.to(**like), meta["actions"]["n_actions"])
-        if flaw:
-            raise ValueError(f"module: {flaw}") from cause
+    runs = [(scripted, like)]  # on the module's device, in its float dtype (as torch.jit.load gives it)
+    if like and like["dtype"] != torch.float32:  # and in float32, as `prosky evaluate model` runs it
+        with warnings.catch_warnings():  # (casting a ScriptModule's copy reads its parameters' .grad)
+            warnings.filterwarnings("ignore", message="The .grad attribute of a Tensor that is not a leaf")
+            runs.append((copy.deepcopy(scripted).to(dtype=torch.float32), {**like, "dtype": torch.float32}))
+    for module_as, on in runs:
+        for obs in (torch.zeros(1, meta["observation"]["dim"]), first):
+            with torch.no_grad():
+                flaw, cause = scores_flaw(module_as, obs.to(**on), meta["actions"]["n_actions"])
+            if flaw:
+                how = "" if module_as is scripted else " in float32, as prosky evaluate model runs it"
+                raise ValueError(f"module: {flaw}{how}") from cause
 
     def write(p: Path) -> None:
         with warnings.catch_warnings():
