@@ -25,9 +25,17 @@ def write_target(path: str | Path) -> tuple[Path, bool]:
     except (FileNotFoundError, NotADirectoryError):
         return Path(os.path.realpath(path)), True  # a new file (a dangling link's target); the writer fails
     special = not (stat.S_ISREG(opened.st_mode) or stat.S_ISDIR(opened.st_mode))
-    if special or _through_a_descriptor(path):
-        return Path(path), False
-    return Path(os.path.realpath(path)), True
+    target = Path(os.path.realpath(path))
+    if special or _through_a_descriptor(path) or not _same_file(opened, target):
+        return Path(path), False  # (the last: a name no link leads from, as /dev/fd/N on BSD and macOS)
+    return target, True
+
+
+def _same_file(opened: os.stat_result, target: Path) -> bool:
+    try:
+        return os.path.samestat(opened, os.stat(target))
+    except OSError:
+        return False
 
 
 #: A process's folder of open file descriptors, whose entries link to what each one has open.
@@ -37,7 +45,7 @@ _FD_FOLDER = re.compile(r"^/proc/[^/]+(/task/[^/]+)?/fd$")
 def _through_a_descriptor(path: str | Path) -> bool:
     """Whether the links `path` follows pass through a /proc/<pid>/fd/N entry (which reaches the file an
     open descriptor holds, a file that a rename onto its name would replace under that descriptor)."""
-    p = os.path.abspath(path)
+    p = os.path.join(os.getcwd(), path)  # (not abspath: a `..` after a link is the link target's parent)
     for _ in range(40):  # (the kernel's own limit on the links a name may follow)
         head, name = os.path.split(p)
         head = os.path.realpath(head)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import json
 import math
 import os
@@ -13,7 +14,7 @@ import time
 from pathlib import Path
 
 from .atomic import write_target
-from .errors import MAX_SEED, ArgumentError  # MAX_SEED: --seed, --seeds' last, --layout-seed
+from .errors import MAX_SEED, ArgumentError, StdoutError  # MAX_SEED: --seed, --seeds' last, --layout-seed
 
 #: Scenario field -> the CLI option that sets it (so errors name the option the user typed).
 FIELD_OPTIONS = {"power_dbm": "--power-dbm", "rmin": "--rmin", "users": "--num-users",
@@ -388,6 +389,9 @@ def main(argv: list[str] | None = None) -> int:
         out = handlers[args.command](args)
     except CliError as e:
         parser.exit(2, f"prosky: error: {e}\n")
+    except StdoutError as e:  # (a trace written on stdout)
+        why = _stdout_failure(e)
+        parser.exit(1, why and f"prosky: error: {why}\n")
     except (OSError, WorkerError) as e:  # not an argument's fault (a full disk, a killed worker process)
         parser.exit(1, f"prosky: error: {e}\n")
     except (MemoryError, RuntimeError, TypeError) as e:
@@ -405,10 +409,9 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:  # a NaN or inf result is a bug, never valid JSON output
             parser.exit(1, f"prosky: error: non-finite value in the result ({e})\n")
     unwritten = _write_result(out, text)
-    if stopped:
-        parser.exit(1, f"prosky: error: {stopped}\n")
-    if unwritten is not None:
-        parser.exit(1, unwritten and f"prosky: error: {unwritten}\n")
+    said = "; ".join(x for x in (stopped, unwritten) if x)
+    if stopped or unwritten is not None:
+        parser.exit(1, said and f"prosky: error: {said}\n")
     return 0
 
 
@@ -423,22 +426,21 @@ def _write_result(out: dict, text: str | None) -> str | None:
         else:
             _print_human(out)
         sys.stdout.flush()
-    except BrokenPipeError:
-        _drop_stdout()
-        return ""
-    except OSError as e:  # a full disk under a redirected stdout
-        _drop_stdout()
-        return f"cannot write the result to stdout ({e.strerror or e})"
+    except OSError as e:
+        return _stdout_failure(e)
     return None
 
 
-def _drop_stdout() -> None:
+def _stdout_failure(e: OSError) -> str:
     """Point stdout at /dev/null, so that the interpreter's last flush of what could not be written
-    raises nothing more at exit."""
-    with contextlib.suppress(OSError, ValueError):
+    raises nothing more at exit, and say what failed: '' where stdout's reader went away (EPIPE)."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
+    if e.errno == errno.EPIPE:  # (`prosky ... | head`: nothing more to say to anyone)
+        return ""
+    return f"cannot write to stdout ({e.strerror or e})"  # a full disk under a redirected stdout
 
 
 #: torch's words where a tensor's size, the product of counts that each fit in 64 bits, does not.

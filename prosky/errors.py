@@ -13,6 +13,11 @@ class ArgumentError(ValueError):
     """
 
 
+class StdoutError(OSError):
+    """Writing to this process's stdout failed: a full disk under it, or its reader went away (EPIPE).
+    Built from the OSError raised: ``StdoutError(e.errno, e.strerror)``."""
+
+
 class MissingFileError(ArgumentError, FileNotFoundError):
     """A file a named argument points to is not there (also a FileNotFoundError)."""
 

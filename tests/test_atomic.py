@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import zipfile
+from pathlib import Path
 
 import pytest
 import torch
@@ -68,3 +70,20 @@ def test_a_link_is_followed_and_a_fifo_written_in_place(tmp_path):
     reader.join(timeout=30)
     assert got == ["through the pipe"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling.json", "link.json", "pipe", "real"]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="Linux's /proc/<pid>/fd")
+def test_names_that_reach_an_open_descriptor_are_written_in_place(tmp_path, monkeypatch):
+    """/dev/stdout, /dev/fd/N and any link through /proc/<pid>/fd reach an open file, which a rename onto
+    the name would replace under its descriptor; a `..` after a link is the link target's parent."""
+    from prosky.atomic import write_target
+
+    fd_file = tmp_path / "held.txt"
+    with open(fd_file, "w") as held:
+        name = f"/proc/self/fd/{held.fileno()}"
+        assert write_target(name) == (Path(name), False)
+        assert write_target(f"/dev/fd/{held.fileno()}") == (Path(f"/dev/fd/{held.fileno()}"), False)
+        monkeypatch.chdir(tmp_path)
+        (tmp_path / "info").symlink_to("/proc/self/fdinfo")
+        assert write_target(f"info/../fd/{held.fileno()}") == (Path(f"info/../fd/{held.fileno()}"), False)
+    assert write_target(fd_file) == (fd_file, True)  # the file itself, by its own name: atomic

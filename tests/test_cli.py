@@ -261,8 +261,8 @@ def test_a_stdout_that_takes_no_more_ends_with_a_message_not_a_traceback(tmp_pat
     if os.path.exists("/dev/full"):
         with open("/dev/full", "w") as full:
             p = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
-        assert p.returncode == 1 and "prosky: error: cannot write the result to stdout (No space left on " \
-            "device)" in p.stderr and "Traceback" not in p.stderr, p.stderr
+        assert p.returncode == 1 and "prosky: error: cannot write to stdout (No space left on device)" \
+            in p.stderr and "Traceback" not in p.stderr, p.stderr
     r, w = os.pipe()
     os.close(r)  # no reader: the first write gets EPIPE
     p = subprocess.run(command, stdout=w, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
@@ -309,6 +309,17 @@ def test_train_neat_tiny_then_evaluate_model(tmp_path):
     for text in (piped, (tmp_path / "out.txt").read_text()):
         lines = text.strip().splitlines()
         assert json.loads(lines[-2])["actions"] == t["actions"] and last_json(text)["trace"] == "/dev/stdout"
+    # and a stdout that fails under the trace fails as under the result: a reader gone, a full disk
+    r, w = os.pipe()
+    os.close(r)
+    p = subprocess.run(command, stdout=w, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+    os.close(w)
+    assert p.returncode == 1 and p.stderr == "", p.stderr
+    if os.path.exists("/dev/full"):
+        with open("/dev/full", "w") as full:
+            p = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True, env=env, timeout=300)
+        assert p.returncode == 1 and p.stderr == "prosky: error: cannot write to stdout (No space left on " \
+            "device)\n", p.stderr
     # the same champion on another power level still runs and reports the override
     ev2 = last_json(prosky("evaluate", "model", str(champion), "--power-dbm", "30", "--json"))
     assert ev2["power_dbm"] == 30 and ev2["sum_rate_gbps"] > ev["sum_rate_gbps"]

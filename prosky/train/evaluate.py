@@ -13,7 +13,7 @@ import torch
 
 from ..atomic import write_text_atomic
 from ..baselines.oracle import fraction_of_bound
-from ..errors import ArgumentError
+from ..errors import ArgumentError, StdoutError
 from ..sim import Scenario, UavNomaEnv, rollout
 from ..sim.observation import obs_dim
 from .champion import load_champion, scores_flaw
@@ -96,15 +96,23 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
         data = {**out, "scenario": scn.to_dict(), "actions": res.actions[:, 0].tolist(),
                 "se": res.se_trace[:, 0].tolist()}
         text = json.dumps(data) + "\n"
-        try:
-            if _is_stdout(trace):  # (--trace /dev/stdout, or the file stdout goes to): in order, on stdout
+        if _is_stdout(trace):  # (--trace /dev/stdout, or the file stdout goes to): in order, on stdout
+            try:
                 sys.stdout.write(text)
                 sys.stdout.flush()
-            else:
-                write_text_atomic(trace, text)
-        except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
-            if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):  # the disk's failure, not the argument's
-                raise
-            raise ArgumentError(f"trace: cannot write {trace} ({e.strerror or e})") from e
+            except OSError as e:  # stdout's failure, as the result's own would be
+                raise StdoutError(e.errno, e.strerror) from e
+        else:
+            _write_trace(trace, text)
         out["trace"] = str(trace)
     return out
+
+
+def _write_trace(trace: str | Path, text: str) -> None:
+    """Write the trace's file; an ArgumentError naming it where its name is at fault."""
+    try:
+        write_text_atomic(trace, text)
+    except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
+        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):  # the disk's failure, not the argument's
+            raise
+        raise ArgumentError(f"trace: cannot write {trace} ({e.strerror or e})") from e
