@@ -167,6 +167,12 @@ BROKEN = [
                                                      "bias_init_mean = -inf\nbias_init_type = uniform"),
      "DefaultGenome", "bias_init_mean", "must leave a finite interval under bias_init_type = uniform: "
      "max(bias_min_value, mean - 2 stdev) to min(bias_max_value, mean + 2 stdev) is [-30.0, -inf]"),
+    ("uniform init, finite ends, infinite width",
+     lambda t: _edit(_edit(_edit(t, "weight_init_stdev",
+                                 "weight_init_stdev = inf\nweight_init_type = uniform"),
+                           "weight_min_value", "weight_min_value = -1e308"),
+                     "weight_max_value", "weight_max_value = 1e308"),
+     "DefaultGenome", "weight_init_mean", "is [-1e+308, 1e+308], whose ends or width are not finite"),
     ("seed out of range", lambda t: t.replace("[NEAT]\n", "[NEAT]\nseed = -1\n"), "NEAT", "seed",
      "[0, 2^63 - 1]"),
     ("seed past 64 bits", lambda t: t.replace("[NEAT]\n", f"[NEAT]\nseed = {2**63}\n"), "NEAT", "seed",

@@ -237,10 +237,10 @@ class GenomeConfig:
                        stdev)
             else:  # uniform on [max(min, mean - 2 stdev), min(max, mean + 2 stdev)] as FloatAttr.init
                 ends = (max(lo, mean - 2 * stdev), min(hi, mean + 2 * stdev))  # draws it, not clamped
-                _check(all(math.isfinite(e) for e in ends), s, f"{a}_init_mean", f"must leave a finite "
-                       f"interval under {a}_init_type = {kind}: max({a}_min_value, mean - 2 stdev) to "
-                       f"min({a}_max_value, mean + 2 stdev) is {list(ends)}, which draws NaN or infinite "
-                       "genes", mean)
+                _check(all(math.isfinite(e) for e in (*ends, ends[1] - ends[0])), s, f"{a}_init_mean",
+                       f"must leave a finite interval under {a}_init_type = {kind}: max({a}_min_value, "
+                       f"mean - 2 stdev) to min({a}_max_value, mean + 2 stdev) is {list(ends)}, whose ends "
+                       "or width are not finite, which draws NaN or infinite genes (a + (b - a) u)", mean)
             if not (math.isfinite(lo) and math.isfinite(hi)):  # within finite bounds neat-python clamps
                 for k in (f"{a}_init_mean", f"{a}_init_stdev", f"{a}_mutate_power"):
                     v = getattr(self, k)
