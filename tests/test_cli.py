@@ -273,6 +273,19 @@ def test_a_stdout_that_takes_no_more_ends_with_a_message_not_a_traceback(tmp_pat
     assert p.returncode == 1 and p.stderr == "prosky: error: stdout is closed: the result was not written\n"
 
 
+def test_a_stopped_run_whose_stdout_is_closed_says_both(monkeypatch, capsys):
+    from prosky.train.run_neat import RunStopped
+
+    def stops(args):
+        raise RunStopped("every population stopped", {"sum_rate_gbps": 1.0})
+
+    monkeypatch.setattr("prosky.cli.cmd_evaluate", stops)
+    monkeypatch.setattr(sys, "stdout", None)  # as Python leaves it under the shell's `>&-`
+    code, _, err = run_main(["evaluate", "soa", "--json"], capsys)
+    assert code == 1 and err == ("prosky: error: every population stopped; stdout is closed: the result was "
+                                 "not written\n"), err
+
+
 def test_bench_runs():
     out = last_json(prosky("bench", "--num-envs", "8", "3", "--steps", "5", "--json"))
     assert out["bench"][0]["num_envs"] == 8 and out["bench"][0]["env_steps_per_s"] > 0
