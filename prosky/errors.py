@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import errno
+from numbers import Real
+
 
 class ArgumentError(ValueError):
     """A value given for a named argument breaks a rule.
@@ -38,6 +41,21 @@ def as_integer(value: object) -> int | None:
 
         return int(value) if isinstance(value, np.integer) else None
     return None
+
+
+def as_float(value: object) -> float | None:
+    """``value`` as a float where it is a real number (an int, a float, a numpy scalar; not a bool) within
+    float's range, else None (an int such as 10**400 is past it)."""
+    if not isinstance(value, Real) or isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
+#: OSError numbers that are the disk's failure, not the fault of the file name an argument gave.
+DISK_FAILURES = (errno.EIO, errno.ENOSPC, errno.EDQUOT)
 
 
 def check_count(name: str, value: object, low: int = 1, or_none: bool = False) -> None:

@@ -94,7 +94,7 @@ def test_grid_oracle_against_brute_force(rmin: float) -> None:
 
 
 def test_the_tolerance_is_checked_by_name() -> None:
-    for bad in (float("nan"), float("inf"), 0.0, -1e-3, True, "0.1"):
+    for bad in (float("nan"), float("inf"), 0.0, -1e-3, True, "0.1", 10**400):
         with pytest.raises(ValueError, match="tol_gbps: must be a finite number > 0"):
             static_optimum(presets.reference_code(), tol_gbps=bad)
     import numpy as np

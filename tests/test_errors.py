@@ -36,3 +36,13 @@ def test_counts_and_seeds_are_refused_by_name_and_rule():
     for bad in (-1, MAX_SEED + 1, 1.0, False):
         with pytest.raises(ValueError, match=r"^seed: must be None or an integer in \[0, 2\^63 - 1\], got "):
             check_seed("seed", bad)
+
+
+def test_as_float_takes_real_numbers_within_float_s_range():
+    from prosky.errors import as_float
+
+    for value, want in ((2, 2.0), (np.float32(0.5), 0.5), (np.int64(3), 3.0), (float("inf"), float("inf"))):
+        got = as_float(value)
+        assert got == want and type(got) is float, value
+    for value in (True, "1.0", None, 10**400, np.array([1.0]), torch.tensor(1.0)):
+        assert as_float(value) is None, value

@@ -27,10 +27,10 @@ lattice {k * alpha_step} (grid domain, when that lattice is regular).
 from __future__ import annotations
 
 import math
-from numbers import Real
 
 import torch
 
+from prosky.errors import as_float
 from prosky.sim.channel import path_gain
 from prosky.sim.metrics import energy_efficiency, sum_rate_gbps
 from prosky.sim.noma import user_shares
@@ -132,11 +132,11 @@ def static_optimum(scenario: Scenario, domain: str | None = None, tol_gbps: floa
     domain only, else None), unconstrained_gbps (no rmin: the weak users get nothing).
     """
     s = scenario
-    if (isinstance(tol_gbps, bool) or not isinstance(tol_gbps, Real) or not math.isfinite(tol_gbps)
-            or tol_gbps <= 0):
+    tol = as_float(tol_gbps)  # (a float: a numpy scalar would reach the JSON of the result as one)
+    if tol is None or not math.isfinite(tol) or tol <= 0:
         raise ValueError(f"tol_gbps: must be a finite number > 0 (the gap, Gbit/s, within which the "
                          f"continuous search stops), got {tol_gbps!r}")
-    tol_gbps = float(tol_gbps)  # (a numpy scalar would reach the JSON of the result as one)
+    tol_gbps = tol
     check_los(s)
     domain = domain or ("grid" if s.distance == "reference_code" else "continuous")
     if domain not in ("grid", "continuous"):

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from numbers import Real
 
-from ..errors import check_count
+from ..errors import as_float, check_count
 
 DISTANCE_METRICS = ("euclidean", "reference_code")
 LOS_MODELS = ("always", "al_hourani")
@@ -224,19 +223,9 @@ def _as_pairs(users) -> list:
     return pairs
 
 
-def _as_float(v: object) -> float | None:
-    """``v`` as a float; None where it is no real number (a bool is none) or an int past float's range."""
-    if not isinstance(v, Real) or isinstance(v, bool):
-        return None
-    try:
-        return float(v)
-    except OverflowError:
-        return None
-
-
 def _finite(s: Scenario, name: str) -> None:
     v = getattr(s, name)
-    f = _as_float(v)
+    f = as_float(v)
     if f is None or not math.isfinite(f):
         raise ValueError(f"{name}: must be a finite number, got {v!r}")
     if type(v) not in (int, float):  # a numpy scalar (np.float64 too, a float subclass) stored as a float
@@ -261,7 +250,7 @@ def _validate(s: Scenario) -> None:
     for name in ("h_min", "step_xy", "step_h", "gain_const", "path_loss_exp", "nlos_gain_const",
                  "nlos_path_loss_exp", "al_hourani_a", "al_hourani_b", "bandwidth_hz", "carrier_ghz"):
         _positive(s, name)
-    h_max = _as_float(s.h_max)
+    h_max = as_float(s.h_max)
     if h_max is None or not h_max > s.h_min:
         raise ValueError(f"h_max: must be a number > h_min ({s.h_min}; inf: no ceiling), got {s.h_max!r}")
     object.__setattr__(s, "h_max", h_max)

@@ -3,13 +3,12 @@ writes (the fields, their types and sizes), with an ArgumentError naming the fil
 
 from __future__ import annotations
 
-import errno
 import pickle
 from pathlib import Path
 
 import torch
 
-from ..errors import ArgumentError, MissingFileError
+from ..errors import DISK_FAILURES, ArgumentError, MissingFileError
 
 #: Bytes of a generator's state by device type: a CPU Mersenne Twister's, a CUDA Philox generator's.
 RNG_STATE_BYTES = {"cpu": len(torch.Generator().get_state()), "cuda": 16}
@@ -36,7 +35,7 @@ def read_checkpoint(path: str | Path) -> dict:
     try:
         raw = path.read_bytes()
     except OSError as e:
-        if e.errno in (errno.EIO, errno.ENOSPC, errno.EDQUOT):  # the disk's failure, not the argument's
+        if e.errno in DISK_FAILURES:  # the disk's failure, not the argument's
             raise
         raise ArgumentError(f"--resume: cannot read {path} ({e.strerror or e})") from e
     try:

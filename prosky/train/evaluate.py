@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import sys
@@ -13,7 +12,7 @@ import torch
 
 from ..atomic import write_text_atomic
 from ..baselines.oracle import fraction_of_bound
-from ..errors import ArgumentError, StdoutError
+from ..errors import DISK_FAILURES, ArgumentError, StdoutError
 from ..sim import Scenario, UavNomaEnv, rollout
 from ..sim.observation import obs_dim
 from .champion import load_champion, scores_flaw
@@ -113,6 +112,6 @@ def _write_trace(trace: str | Path, text: str) -> None:
     try:
         write_text_atomic(trace, text)
     except OSError as e:  # a folder that takes no files (/proc), a name too long, ...
-        if e.errno in (errno.ENOSPC, errno.EDQUOT, errno.EIO):  # the disk's failure, not the argument's
+        if e.errno in DISK_FAILURES:  # the disk's failure, not the argument's
             raise
         raise ArgumentError(f"trace: cannot write {trace} ({e.strerror or e})") from e
