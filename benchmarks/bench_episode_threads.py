@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import statistics
 import threading
 import time
@@ -27,6 +28,11 @@ import torch
 from prosky.sim import UavNomaEnv, presets
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+
+# This measures torch.compile's episode in threads:
+# no episode packages (prosky.train.episode_cache), nor builder processes beside it, here or in the
+# processes it starts.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
 
 
 def _spin() -> None:

@@ -34,6 +34,11 @@ from prosky.train.evaluator import CPU_OPTIONS, LOOP_OPTIONS
 
 DROPPABLE = {**CPU_OPTIONS, **LOOP_OPTIONS}  # the options a mode may leave out
 
+# This measures torch.compile's first generation:
+# no episode packages (prosky.train.episode_cache), nor builder processes beside it, here or in the
+# processes it starts.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
+
 WORKER = r"""
 import json, sys, time
 t_start = time.perf_counter()

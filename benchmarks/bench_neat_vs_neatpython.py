@@ -28,7 +28,10 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   --full also runs the whole 1000-generation experiment end to end (construction, importing dynamo and
   inductor, and the compile included; not the interpreter's start or torch's import), first, before anything
   else compiles: inductor's on-disk cache applies, so point TORCHINDUCTOR_CACHE_DIR at an empty folder
-  for a cold compile; the row says which it was (the files in the cache folder at its start).
+  for a cold compile; the row says which it was (the files in the cache folder at its start). So does
+  prosky's episode cache (prosky.train.episode_cache): where it holds the episode's AOTInductor package
+  the whole run loads that instead (no dynamo, no compile: the row says "episode package"); where it
+  does not, the run starts a builder beside it; PROSKY_EPISODE_CACHE=0 leaves it out.
 
 Everything runs in one process with the neat-python and our generations interleaved, so a change of
 machine load hits both. Before timing, the scalar env is checked against prosky's float64 env (an
@@ -226,6 +229,8 @@ def full_run(engine: str, processes: int, seed: int) -> dict:
          "processes": tr.evaluator.processes,
          "inductor_cache": folder, "inductor_cache_files_at_start": files,
          "cache": "cold" if files == 0 else "warm" if files > 0 else "unknown",
+         # the episode from an AOTInductor package (prosky.train.episode_cache), not torch.compile
+         "episode_package": str(tr.evaluator.runner.package_path or "") or None,
          "graphs_compiled": graphs_compiled() - graphs0,
          "best_fitness_last": tr.history[-1]["charts/best_fitness"],
          "mean_connections_last": tr.history[-1]["neat/mean_connections"],
@@ -254,7 +259,8 @@ def run(args) -> dict:
             continue
         full[key] = f
         print(f"full run, {key}: {GENERATIONS_FULL} generations in {f['wall_s']:.1f} s "
-              f"({f['cache']} inductor cache: {f['inductor_cache_files_at_start']} files in "
+              f"({'from an episode package; ' if f['episode_package'] else ''}"
+              f"{f['cache']} inductor cache: {f['inductor_cache_files_at_start']} files in "
               f"{f['inductor_cache']}), "
               f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
               f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
@@ -393,7 +399,8 @@ def markdown(res: dict) -> str:
                      f"{s['first_generation_s']:.2f} | {s['projected_1000_s']:.1f} (projected) | "
                      f"{s['mean_connections']:.0f} |")
     for name, f in res["full"].items():
-        lines.append(f"| ours, {name}, whole run ({f['cache']} inductor cache) | {f['generations']} "
+        how = "episode package" if f.get("episode_package") else f"{f['cache']} inductor cache"
+        lines.append(f"| ours, {name}, whole run ({how}) | {f['generations']} "
                      "| - | - | "
                      f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
                      f"{f['mean_connections_last']:.0f} (last) |")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
@@ -35,6 +36,11 @@ from prosky.train.neat_trainer import NeatTrainer, neat_config_for
 #: prosky's options (asserts off); {} is torch's defaults (asserts on).
 PROSKY_OPTIONS = dict(evaluator_mod.INDUCTOR_OPTIONS)
 PROSKY_HIDDEN = evaluator_mod.MIN_HIDDEN
+
+# This measures torch.compile's episode under inductor's options:
+# no episode packages (prosky.train.episode_cache), nor builder processes beside it, here or in the
+# processes it starts.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
 
 
 def make_variant(scn, unroll: int, asserts: bool, generations: int, hidden: int) -> dict:

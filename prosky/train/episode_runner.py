@@ -2,13 +2,29 @@
 
 from __future__ import annotations
 
+import os
+
 import torch
 
 from ..neat.batched_population import PopulationParams, PopulationSpec, population_forward
 from ..sim import UavNomaEnv
+from . import episode_cache
 
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
+
+#: Inductor options that older torch versions lack (the FX graph cache's, for the while_loop).
+OPTIONAL_OPTIONS = ("unsafe_marked_cacheable_functions",)
+#: Inductor options that do not apply to an AOTInductor package (always C++; the FX graph cache's).
+NOT_FOR_PACKAGES = ("cpp_wrapper", *OPTIONAL_OPTIONS)
+
+
+def supported_options(options: dict) -> dict:
+    """`options` less the optional keys the installed inductor lacks (torch.compile rejects an unknown
+    one)."""
+    from torch._inductor import config as inductor_config  # imported here: torch.compile imports it anyway
+
+    return {k: v for k, v in options.items() if k not in OPTIONAL_OPTIONS or hasattr(inductor_config, k)}
 
 
 class EpisodeRunner:
@@ -19,15 +35,22 @@ class EpisodeRunner:
     always only), forward -> argmax -> env physics run as one `torch.compile`d function: the whole
     episode as a `torch.while_loop` of `unroll`-step bodies when `episode_loop`, else `chunk` unrolled
     steps per call. The compiled function is kept while the spec and the env's layouts stay the same.
+
+    With `episode_cache` (a CPU episode loop), an AOTInductor package of the same episode from
+    `prosky.train.episode_cache` runs it instead where one exists; where none does, torch.compile runs
+    it and a builder process makes the package for later processes.
     """
 
     def __init__(self, env: UavNomaEnv, envs_per_genome: int, compile: bool, chunk: int, unroll: int,
-                 episode_loop: bool, options: dict) -> None:
+                 episode_loop: bool, options: dict, episode_cache: bool = False) -> None:
         self.env, self.e = env, envs_per_genome
         self.compile, self.chunk, self.unroll, self.episode_loop = compile, chunk, unroll, episode_loop
         self.options = options
+        self.episode_cache = bool(episode_cache and compile and episode_loop and env.device.type == "cpu")
         self._fused = None
         self._fused_key = None
+        self._package = None  # (memo key, pid, loader or None)
+        self.package_path = None  # the package this runner ran from, if any
 
     @torch.no_grad()
     def run(self, params: PopulationParams, spec: PopulationSpec) -> tuple[torch.Tensor, torch.Tensor]:
@@ -38,6 +61,14 @@ class EpisodeRunner:
         total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
         if self.compile:
             step, state, alpha = env.functional()
+            package = self._cached_episode(params, spec) if self.episode_cache else None
+            if package is not None:
+                try:
+                    state, alpha, obs, total_r, total_se = package.run([state, alpha, obs, total_r,
+                                                                        total_se, *params])
+                    return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
+                except Exception:  # a package that does not take these tensors: torch.compile instead
+                    self._drop_package()
             fused = self._fused_rollout(step, spec)
             for _ in range(T // self.chunk):
                 state, alpha, obs, total_r, total_se = fused(state, alpha, obs, total_r, total_se, params)
@@ -49,12 +80,10 @@ class EpisodeRunner:
                 total_se += info["se"].sum(-1)
         return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
 
-    def _fused_rollout(self, step, spec: PopulationSpec):
-        """The compiled `chunk`-step function for `spec` (rebuilt only when it or the layouts change)."""
+    def rollout_fn(self, step, spec: PopulationSpec):
+        """The uncompiled `chunk`-step function `_fused_rollout` compiles: (state, alpha, obs, total_r,
+        total_se, params) -> the same five after `chunk` steps; `step` is `env.functional()`'s."""
         env = self.env
-        key = (spec, id(env.users), id(env.clusters))  # new layouts mean new physics constants
-        if self._fused is not None and self._fused_key == key:
-            return self._fused
         n, e, chunk, unroll, episode_loop = env.num_envs // self.e, self.e, self.chunk, self.unroll, \
             self.episode_loop
 
@@ -77,10 +106,56 @@ class EpisodeRunner:
                 state, alpha, obs, total_r, total_se = one_step(state, alpha, obs, total_r, total_se, params)
             return state, alpha, obs, total_r, total_se
 
+        return rollout_chunk
+
+    def _cached_episode(self, params: PopulationParams, spec: PopulationSpec):
+        """The episode's loaded package, or None (then a builder is started if none runs): looked up
+        once per spec, layouts and shapes in each process (a forked worker loads its own)."""
+        env = self.env
+        memo = (spec, id(env.users), id(env.clusters), tuple(tuple(t.shape) for t in params))
+        if self._package is not None and self._package[:2] == (memo, os.getpid()):
+            return self._package[2]
+        loader, self.package_path = None, None
+        folder = episode_cache.cache_dir()
+        if folder is not None:
+            request = self.build_request(params, spec)
+            key = request.key()
+            path = folder / f"{key}{episode_cache.SUFFIX}"
+            loader = episode_cache.load(path) if path.exists() else None
+            if loader is None:
+                episode_cache.start_build(request, folder, key)
+            else:
+                self.package_path = path
+        self._package = (memo, os.getpid(), loader)
+        return loader
+
+    def build_request(self, params: PopulationParams, spec: PopulationSpec) -> episode_cache.BuildRequest:
+        """What a builder needs to make this runner's episode for `params`' shapes into a package."""
+        env = self.env
+        return episode_cache.BuildRequest(
+            env.scenario, env.users, env.dtype, env.num_envs, self.e, self.chunk, self.unroll, spec,
+            tuple(t.clone() for t in params),
+            {k: v for k, v in self.options.items() if k not in NOT_FOR_PACKAGES}, torch.get_num_threads())
+
+    def _drop_package(self) -> None:
+        """Stop using the loaded package, and remove its file (a builder makes it again)."""
+        if self.package_path is not None:
+            self.package_path.unlink(missing_ok=True)
+        self._package = (self._package[0], os.getpid(), None)
+        self.package_path = None
+
+    def _fused_rollout(self, step, spec: PopulationSpec):
+        """The compiled `chunk`-step function for `spec` (rebuilt only when it or the layouts change)."""
+        env = self.env
+        key = (spec, id(env.users), id(env.clusters))  # new layouts mean new physics constants
+        if self._fused is not None and self._fused_key == key:
+            return self._fused
+        rollout_chunk = self.rollout_fn(step, spec)
         # Every trainer and every capacity growth compiles this same code object anew (the scenario's
         # constants are baked in), so a process that trains several scenarios, like an R_min sweep,
         # passes dynamo's default limit of 8 graphs per code object: allow many more.
         torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, RECOMPILE_LIMIT)
-        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False, options=self.options)
+        self._fused = torch.compile(rollout_chunk, fullgraph=True, dynamic=False,
+                                    options=supported_options(self.options))
         self._fused_key = key
         return self._fused

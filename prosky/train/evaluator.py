@@ -63,9 +63,9 @@ LOOP_OPTIONS = {"unsafe_marked_cacheable_functions": {"torch.ops.higher_order.wh
 def loop_options() -> dict:
     """`LOOP_OPTIONS` where the installed torch's inductor has the option (torch.compile rejects an
     unknown one; older torch versions lack it), else none."""
-    from torch._inductor import config as inductor_config  # imported here: torch.compile imports it anyway
+    from .episode_runner import supported_options
 
-    return LOOP_OPTIONS if all(hasattr(inductor_config, k) for k in LOOP_OPTIONS) else {}
+    return supported_options(LOOP_OPTIONS)
 
 #: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
 #: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
@@ -125,6 +125,10 @@ class PopulationEvaluator:
     this process loads every block's parameters, sends the workers theirs, runs its own, then
     collects. The default (`default_processes`) is 2 from `MIN_GENOMES_FOR_WORKERS` genomes on a CPU
     with 2 usable cores and 1 torch thread.
+    `episode_cache` (on by default; `PROSKY_EPISODE_CACHE=0` turns it off everywhere): a compiled CPU
+    episode runs from an AOTInductor package of it where `prosky.train.episode_cache` holds one, which
+    spares a process dynamo, inductor and the compile; where none is held, torch.compile runs it and a
+    builder process writes the package for the next process.
     No number changes: each genome's episode is computed apart from the others' (bit for bit the same
     in the tests, across block sizes and processes). Workers start at the first evaluation, and again
     after `set_users`; `len(workers)` is how many run (none where blocks are not used: genomes that
@@ -134,7 +138,7 @@ class PopulationEvaluator:
     def __init__(self, env: UavNomaEnv, config, n_genomes: int, envs_per_genome: int = 1,
                  compile: bool = False, chunk: int = 10, unroll: int = UNROLL,
                  block: int | None = None, episode_loop: bool | None = None,
-                 processes: int | None = None) -> None:
+                 processes: int | None = None, episode_cache: bool = True) -> None:
         if env.num_envs != n_genomes * envs_per_genome:
             raise ValueError(f"env: needs {n_genomes} x {envs_per_genome} envs, has {env.num_envs}")
         check_count("block", block, or_none=True)
@@ -161,8 +165,10 @@ class PopulationEvaluator:
             raise ValueError("processes: more than 1 needs compile=True, a CPU env with los_model 'always' "
                              "and a platform that can fork (Linux, outside a daemonic process)")
         self.processes = processes
-        self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}),  # of the fused rollout
-                            **(loop_options() if self.episode_loop and self.compile else {}))
+        self.episode_cache = bool(episode_cache)
+        # of the fused rollout (inductor's lacking keys are dropped when it compiles: not imported here)
+        self.options = dict(INDUCTOR_OPTIONS, **(CPU_OPTIONS if cpu else {}),
+                            **(LOOP_OPTIONS if self.episode_loop and self.compile else {}))
         self.net: PopulationModule | None = None
         self.workers: list[EpisodeWorker] = []
         self.max_block = (BLOCK if cpu else n_genomes) if block is None else block
@@ -186,7 +192,7 @@ class PopulationEvaluator:
                                         validate_actions=env.validate_actions)
             self.block_env.generator = env.generator  # one random stream, checkpointed with the env
         self.runner = EpisodeRunner(self.block_env, e, self.compile, self.chunk, self.unroll,
-                                    self.episode_loop, self.options)
+                                    self.episode_loop, self.options, self.episode_cache)
         self.close()
         self._worker_count = k - 1
 
