@@ -1,6 +1,6 @@
 """The episode cache (prosky.train.episode_cache): a run without a package compiles with torch.compile and
-starts a builder; the next evaluator runs the package, with the same numbers and, in a fresh process,
-without dynamo; keys follow what is baked in; damaged, failing and locked entries are handled."""
+asks for a builder at exit; the next evaluator runs the package, with the same numbers and, in a fresh
+process, without dynamo; keys follow what is baked in; damaged, failing and locked entries are handled."""
 
 import dataclasses
 import json
@@ -68,9 +68,10 @@ def cache(tmp_path_factory):
         torch.set_num_threads(1)
         try:
             ev, genomes = evaluator()
-            compiled, _ = ev.evaluate(genomes)  # no package yet: torch.compile, and a builder starts
+            compiled, _ = ev.evaluate(genomes)  # no package yet: torch.compile, and a build is asked for
             ev.close()
-            assert ev.runner.package_path is None
+            assert ev.runner.package_path is None and not list(folder.iterdir())  # nothing before exit
+            assert len(episode_cache.start_pending()) == 1  # what this process's exit does
             packages = []
             for _ in range(600):  # the builder: some 15-30 s here
                 packages = list(folder.glob(f"*{episode_cache.SUFFIX}"))
@@ -93,7 +94,8 @@ def test_the_next_evaluator_runs_the_package_with_the_same_numbers(cache):
     assert ev.runner.package_path == package
     torch.testing.assert_close(fitness, compiled, rtol=1e-6, atol=1e-5)
     torch.testing.assert_close(fitness, eager, rtol=1e-4, atol=1e-3)  # float32 sums in another order
-    assert sorted(p.name for p in folder.iterdir()) == [package.name]  # no lock, request or log left
+    assert sorted(p.name for p in folder.iterdir()) == ["builder.log", package.name]  # no lock or request
+    assert not episode_cache._pending  # nothing more to build
 
 
 def test_a_fresh_process_runs_the_package_without_dynamo(cache):
@@ -131,7 +133,7 @@ def test_keys_follow_what_the_package_bakes_in():
 def test_a_damaged_package_is_removed_and_torch_compile_serves(tmp_path, monkeypatch, one_thread):
     monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path))
     started = []
-    monkeypatch.setattr(episode_cache, "start_build", lambda request, folder, key: started.append(key))
+    monkeypatch.setattr(episode_cache, "request_build", lambda request, folder, key: started.append(key))
     ev, genomes = evaluator(processes=1)
     path = package_path(tmp_path, ev, genomes)
     path.write_bytes(b"not a package")
@@ -144,7 +146,7 @@ def test_a_damaged_package_is_removed_and_torch_compile_serves(tmp_path, monkeyp
 
 def test_a_package_that_fails_to_run_is_dropped(tmp_path, monkeypatch, one_thread):
     monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path))
-    monkeypatch.setattr(episode_cache, "start_build", lambda *a: False)
+    monkeypatch.setattr(episode_cache, "request_build", lambda *a: False)
 
     class Refuses:
         def run(self, tensors):
@@ -180,43 +182,35 @@ def test_a_failed_build_is_recorded_and_not_tried_again(tmp_path, monkeypatch):
     assert episode_cache._main(str(job)) == 1
     assert "the exporter refused" in (tmp_path / f"{key}.failed").read_text()
     assert not job.exists() and not (tmp_path / f"{key}.lock").exists()
-
-    def no_process(*a, **k):
-        raise AssertionError("a builder started for a key that failed")
-
-    monkeypatch.setattr(episode_cache.subprocess, "Popen", no_process)
-    assert episode_cache.start_build(request, tmp_path, key) is False
+    monkeypatch.setattr(episode_cache, "_pending", {})
+    assert episode_cache.request_build(request, tmp_path, key) is False and not episode_cache._pending
 
 
-def test_live_locks_hold_and_stale_ones_are_taken_over(tmp_path, monkeypatch):
+def test_builds_are_asked_for_at_exit_and_one_builder_runs_at_a_time(tmp_path, monkeypatch):
     request = _request()
     key = request.key()
-    started = []
-    monkeypatch.setattr(episode_cache, "can_build_beside", lambda: True)
-    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda *a, **k: started.append(a[0]))
-    lock = tmp_path / f"{key}.lock"
+    other = dataclasses.replace(request, threads=request.threads + 1)
+    spawned, at_exit = [], []
+    monkeypatch.setattr(episode_cache, "_pending", {})
+    monkeypatch.setattr(episode_cache.atexit, "register", at_exit.append)
+    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda cmd, **k: spawned.append(cmd))
+    assert episode_cache.request_build(request, tmp_path, key) is True
+    assert episode_cache.request_build(other, tmp_path, other.key()) is True
+    assert at_exit == [episode_cache.start_pending] and not spawned  # registered once; nothing runs yet
+
+    lock = tmp_path / "another key.lock"  # another process's builder works here: a later exit asks again
     lock.touch()
-    assert episode_cache.start_build(request, tmp_path, key) is False and not started
-    other = tmp_path / "another key.lock"  # a builder of another package: one at a time
-    other.touch()
+    assert episode_cache.start_pending() == [] and not spawned and not episode_cache._pending
     old = time.time() - episode_cache.STALE_LOCK_S - 60
-    os.utime(lock, (old, old))
-    assert episode_cache.start_build(request, tmp_path, key) is False and not started
-    os.utime(other, (old, old))  # that builder died too
-    assert episode_cache.start_build(request, tmp_path, key) is True
-    assert len(started) == 1 and started[0][-1] == str(tmp_path / f"{key}.request")
-    assert lock.exists() and (tmp_path / f"{key}.request").exists()  # the builder's to remove
+    os.utime(lock, (old, old))  # that builder died
 
-
-def test_no_builder_beside_threads_on_every_core(tmp_path, monkeypatch):
-    from prosky.train import worker
-
-    monkeypatch.setattr(torch, "get_num_threads", lambda: 2)
-    monkeypatch.setattr(worker, "usable_cpus", lambda: 2)
-    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda *a, **k: pytest.fail("a builder started"))
-    request = _request()
-    assert episode_cache.can_build_beside() is False
-    assert episode_cache.start_build(request, tmp_path, request.key()) is False
+    episode_cache.request_build(request, tmp_path, key)
+    episode_cache.request_build(other, tmp_path, other.key())
+    jobs = episode_cache.start_pending()
+    assert sorted(j.name for j in jobs) == sorted(f"{k}.request" for k in (key, other.key()))
+    assert len(spawned) == 1 and spawned[0][-2:] == [str(j) for j in jobs]  # one builder, both jobs
+    assert all(j.exists() and j.with_suffix(".lock").exists() for j in jobs)  # the builder's to remove
+    assert episode_cache.start_pending() == [] and len(spawned) == 1  # the same exit hook again: no more
 
 
 def test_the_cache_is_off_with_0_and_where_its_folder_cannot_be(tmp_path, monkeypatch):

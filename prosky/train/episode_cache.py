@@ -7,10 +7,10 @@ by AOTInductor loads in a few milliseconds through torch's C++ package loader, i
 the episode about 6% faster (`python benchmarks/bench_aoti.py`: 7.95 against 8.46 ms at pop 50, load
 2.3 ms, the outputs bit for bit the same). Building a package takes longer than torch.compile (export
 and compile 14 s here, after torch.compile had filled inductor's cache), so a process never waits for
-one: where no package exists it compiles with torch.compile as before and starts a builder, a separate
-low-priority Python process (`BUILDER`; one at a time in a cache folder), which writes the package for
-the next process; if it fails, a `.failed` file beside its package says why and no later process tries
-that key again.
+one: where no package exists it compiles with torch.compile as before, and when it exits it starts a
+builder, a separate low-priority Python process (`BUILDER`; one at a time in a cache folder), which
+writes the packages it asked for, for the next process; if a build fails, a `.failed` file beside its
+package says why and no later process tries that key again.
 
 A package's name is a digest of everything its code depends on: the torch version, the source of every
 prosky module, the CPU (its code is compiled for this one's instruction set), torch's thread count, the
@@ -23,6 +23,7 @@ off. Packages are written to a temporary name and renamed, so a reader sees a wh
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import functools
 import hashlib
@@ -44,7 +45,7 @@ STALE_LOCK_S = 30 * 60
 SUFFIX = ".pt2"
 #: The builder process: at the lowest priority before it imports anything, then this module's `_main`.
 BUILDER = ("import os, sys; os.nice(19); from prosky.train.episode_cache import _main; "
-           "sys.exit(_main(sys.argv[1]))")
+           "sys.exit(min(_main(*sys.argv[1:]), 1))")
 ROOT = Path(__file__).resolve().parents[1]  # the prosky package
 
 
@@ -196,16 +197,6 @@ def _lock(folder: Path, key: str) -> Path | None:
     return None
 
 
-def can_build_beside() -> bool:
-    """Whether a builder may run beside this process: with one torch thread, or a core to spare. A
-    multi-threaded episode waits at every parallel loop for all its threads, so a builder on one of its
-    cores would stall it (2 threads on 2 cores: generations of up to 6 s instead of 16 ms, ad hoc)."""
-    from .worker import usable_cpus  # imported here: worker imports the runner, which imports this
-
-    threads = torch.get_num_threads()
-    return threads == 1 or threads < usable_cpus()
-
-
 def _building(folder: Path) -> bool:
     """Whether a live builder (a lock younger than `STALE_LOCK_S`) works in `folder`."""
     now = time.time()
@@ -218,28 +209,52 @@ def _building(folder: Path) -> bool:
     return False
 
 
-def start_build(request: BuildRequest, folder: Path, key: str) -> bool:
-    """Start a builder process for `key` unless the package exists, an earlier build of it failed, a
-    builder works in `folder` already (one at a time: a sweep of scenarios in one process would start
-    one for each), or this process's threads leave no room (`can_build_beside`); True if started."""
-    if (folder / f"{key}.failed").exists() or (folder / f"{key}{SUFFIX}").exists() or not can_build_beside() \
-            or _building(folder):
+#: Builds asked for by this process: (folder, key) -> request, started when it exits.
+_pending: dict[tuple[Path, str], BuildRequest] = {}
+
+
+def request_build(request: BuildRequest, folder: Path, key: str) -> bool:
+    """Ask for `key`'s package to be built when this process exits, unless it exists or an earlier build
+    of it failed; True if asked. At exit nothing of this process runs any more, so the builder never
+    slows its episodes (one beside the quick start's run, on this 2-core VM: 30.9 s against 26.6 s
+    without it, ad hoc); the episodes of a process started while it builds share the CPU with it."""
+    if (folder / f"{key}.failed").exists() or (folder / f"{key}{SUFFIX}").exists():
         return False
-    lock = _lock(folder, key)
-    if lock is None:
-        return False
-    job = folder / f"{key}.request"
-    try:
-        torch.save({"request": request}, job)
-        with open(folder / f"{key}.log", "wb") as log:
-            subprocess.Popen([sys.executable, "-c", BUILDER, str(job)],
-                             stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
-                             cwd=str(ROOT.parent), env=dict(os.environ, PYTHONPATH=_pythonpath()))
-    except Exception:  # no builder: this process still has torch.compile
-        lock.unlink(missing_ok=True)
-        job.unlink(missing_ok=True)
-        return False
+    if not _pending:
+        atexit.register(start_pending)
+    _pending[(folder, key)] = request
     return True
+
+
+def start_pending() -> list[Path]:
+    """Start one builder process for the builds asked for (each folder's, one at a time, one after the
+    other) unless a builder works in that folder already; the job files it was given. Run at exit."""
+    jobs: dict[Path, list[Path]] = {}
+    for (folder, key), request in list(_pending.items()):
+        del _pending[(folder, key)]
+        if folder not in jobs and _building(folder):  # another process's builder: a later exit asks again
+            continue
+        if (folder / f"{key}{SUFFIX}").exists() or _lock(folder, key) is None:
+            continue
+        job = folder / f"{key}.request"
+        try:
+            torch.save({"request": request}, job)
+        except Exception:  # a full disk, say: no build, torch.compile stays
+            (folder / f"{key}.lock").unlink(missing_ok=True)
+            job.unlink(missing_ok=True)
+            continue
+        jobs.setdefault(folder, []).append(job)
+    for folder, paths in jobs.items():
+        try:
+            with open(folder / "builder.log", "wb") as log:  # the latest builder's output
+                subprocess.Popen([sys.executable, "-c", BUILDER, *map(str, paths)],
+                                 stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
+                                 cwd=str(ROOT.parent), env=dict(os.environ, PYTHONPATH=_pythonpath()))
+        except Exception:  # no builder: the locks and jobs go
+            for job in paths:
+                job.with_suffix(".lock").unlink(missing_ok=True)
+                job.unlink(missing_ok=True)
+    return [job for paths in jobs.values() for job in paths]
 
 
 def _pythonpath() -> str:
@@ -248,17 +263,23 @@ def _pythonpath() -> str:
     return str(ROOT.parent) + (os.pathsep + rest if rest else "")
 
 
-def _main(job: str) -> int:
-    """The builder process (`BUILDER`): build the requested package, or record why not; always drop the
-    lock."""
-    job_path = Path(job)
+def _main(*jobs: str) -> int:
+    """The builder process (`BUILDER`): build each requested package in turn, or record why not in a
+    `.failed` file; always drop its lock. The number of builds that failed."""
+    failed = 0
+    for job in jobs:
+        failed += _build_job(Path(job))
+    return failed
+
+
+def _build_job(job_path: Path) -> int:
+    """One job of `_main`: 0 if its package was built, else 1."""
     folder, key = job_path.parent, job_path.name.removesuffix(".request")
     try:
         request: BuildRequest = torch.load(job_path, weights_only=False)["request"]  # our own file
         if request.key() != key:  # this builder imports other code than its parent ran
             raise RuntimeError("the request's key does not match this process's code")
         build(request, folder / f"{key}{SUFFIX}")
-        (folder / f"{key}.log").unlink(missing_ok=True)
         return 0
     except Exception:
         tmp = folder / f".{key}.failed.{os.getpid()}"
@@ -268,4 +289,3 @@ def _main(job: str) -> int:
     finally:
         job_path.unlink(missing_ok=True)
         (folder / f"{key}.lock").unlink(missing_ok=True)
-

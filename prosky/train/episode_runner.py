@@ -38,7 +38,7 @@ class EpisodeRunner:
 
     With `episode_cache` (a CPU episode loop), an AOTInductor package of the same episode from
     `prosky.train.episode_cache` runs it instead where one exists; where none does, torch.compile runs
-    it and a builder process makes the package for later processes.
+    it and a builder process started at exit makes the package for later processes.
     """
 
     def __init__(self, env: UavNomaEnv, envs_per_genome: int, compile: bool, chunk: int, unroll: int,
@@ -109,7 +109,7 @@ class EpisodeRunner:
         return rollout_chunk
 
     def _cached_episode(self, params: PopulationParams, spec: PopulationSpec):
-        """The episode's loaded package, or None (then a builder is started if none runs): looked up
+        """The episode's loaded package, or None (then its build is asked for, at exit): looked up
         once per spec, layouts and shapes in each process (a forked worker loads its own)."""
         env = self.env
         memo = (spec, id(env.users), id(env.clusters), tuple(tuple(t.shape) for t in params))
@@ -123,7 +123,7 @@ class EpisodeRunner:
             path = folder / f"{key}{episode_cache.SUFFIX}"
             loader = episode_cache.load(path) if path.exists() else None
             if loader is None:
-                episode_cache.start_build(request, folder, key)
+                episode_cache.request_build(request, folder, key)
             else:
                 self.package_path = path
         self._package = (memo, os.getpid(), loader)

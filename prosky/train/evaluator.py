@@ -128,7 +128,7 @@ class PopulationEvaluator:
     `episode_cache` (on by default; `PROSKY_EPISODE_CACHE=0` turns it off everywhere): a compiled CPU
     episode runs from an AOTInductor package of it where `prosky.train.episode_cache` holds one, which
     spares a process dynamo, inductor and the compile; where none is held, torch.compile runs it and a
-    builder process writes the package for the next process.
+    builder process started when this one exits writes the package for the next process.
     No number changes: each genome's episode is computed apart from the others' (bit for bit the same
     in the tests, across block sizes and processes). Workers start at the first evaluation, and again
     after `set_users`; `len(workers)` is how many run (none where blocks are not used: genomes that
