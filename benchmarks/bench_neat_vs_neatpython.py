@@ -1,8 +1,8 @@
 """The speed bar: the published experiment with our batched trainer against neat-python's own loop.
 
     python benchmarks/bench_neat_vs_neatpython.py [--generations 50] [--np-generations 3] [--full]
-        [--engines tables objects] [--processes 0] [--threads 1] [--no-numpy-env] [--late-conns 0]
-        [--out runs/bench_neat_vs_neatpython.json]
+        [--full-without-package] [--engines tables objects] [--processes 0] [--threads 1]
+        [--no-numpy-env] [--late-conns 0] [--out runs/bench_neat_vs_neatpython.json]
 
 The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000 generations.
 
@@ -31,7 +31,8 @@ The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000
   for a cold compile; the row says which it was (the files in the cache folder at its start). So does
   prosky's episode cache (prosky.train.episode_cache): where it holds the episode's AOTInductor package
   the whole run loads that instead (no dynamo, no compile: the row says "episode package"); where it
-  does not, the run starts a builder beside it; PROSKY_EPISODE_CACHE=0 leaves it out.
+  does not, the run asks for a builder at exit (this benchmark's exit); PROSKY_EPISODE_CACHE=0 leaves
+  it out, and --full-without-package adds each whole run with it off, after the others.
 
 Everything runs in one process with the neat-python and our generations interleaved, so a change of
 machine load hits both. Before timing, the scalar env is checked against prosky's float64 env (an
@@ -57,6 +58,7 @@ from pathlib import Path
 import torch
 
 from prosky.sim import presets
+from prosky.train import episode_cache
 from prosky.train.neat_trainer import ENGINES, PUBLISHED_INI, NeatTrainer, neat_config_for
 
 HERE = Path(__file__).resolve().parent
@@ -264,6 +266,21 @@ def run(args) -> dict:
               f"{f['inductor_cache']}), "
               f"{f['graphs_compiled']} graphs compiled; generations over 1 s (index, s): "
               f"{f['slow_generations']}; capacities at the end {f['capacities_last']}")
+    # the same whole runs with the episode cache off (torch.compile's episode), after them
+    without = {}
+    for engine, processes in [(e, p) for e in args.engines for p in args.processes] \
+            if args.full and args.full_without_package else []:
+        before = os.environ.get(episode_cache.ENV_VAR)
+        os.environ[episode_cache.ENV_VAR] = "0"
+        try:
+            f = full_run(engine, processes, args.seed)
+        finally:
+            os.environ.pop(episode_cache.ENV_VAR) if before is None else \
+                os.environ.__setitem__(episode_cache.ENV_VAR, before)
+        key = f"{engine}, compile, {f['processes']} proc"
+        without.setdefault(key, f)
+        print(f"full run, {key}, PROSKY_EPISODE_CACHE=0: {GENERATIONS_FULL} generations in "
+              f"{f['wall_s']:.1f} s ({f['cache']} inductor cache), {f['graphs_compiled']} graphs compiled")
 
     neat = None
     if args.np_generations:
@@ -329,7 +346,7 @@ def run(args) -> dict:
                           "note": "neat-python 1000-generation figures are linear extrapolations of "
                                   f"{args.np_generations} generations; ours of {args.generations} "
                                   "after the first"},
-                 "neat_python": {}, "ours": {}, "full": full}
+                 "neat_python": {}, "ours": {}, "full": full, "full_without_package": without}
     for k, r in np_runs.items():
         s = _summary(r.total_s, r.eval_s)
         s |= {"env": k, "mean_connections": statistics.fmean(r.connections),
@@ -371,6 +388,10 @@ def _verdict(res: dict, target_s: float) -> dict:
                 v |= {"run_ratio_vs_np_late_eval": base["late_projected_1000_eval_s"] / ours_run_s,
                       "bar_1_100_met_vs_late": ours_run_s <= base["late_projected_1000_eval_s"] / 100.0}
         out[name] = v
+    for name, f in res["full_without_package"].items() if base else ():
+        out[f"{name}, PROSKY_EPISODE_CACHE=0"] = {
+            "ours_1000_s": f["wall_s"], "run_ratio_vs_np_eval": base["projected_1000_eval_s"] / f["wall_s"],
+            "bar_1_100_met": f["wall_s"] <= base["projected_1000_eval_s"] / 100.0}
     return out
 
 
@@ -404,8 +425,19 @@ def markdown(res: dict) -> str:
                      "| - | - | "
                      f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
                      f"{f['mean_connections_last']:.0f} (last) |")
+    for name, f in res["full_without_package"].items():
+        lines.append(f"| ours, {name}, whole run (PROSKY_EPISODE_CACHE=0: torch.compile, {f['cache']} "
+                     f"inductor cache) | {f['generations']} | - | - | "
+                     f"{1e3 * f['wall_s'] / f['generations']:.1f} | - | {f['wall_s']:.1f} (measured) | "
+                     f"{f['mean_connections_last']:.0f} (last) |")
     lines.append("")
     v = res["verdict"]
+    for name in res["full_without_package"]:
+        x = v.get(f"{name}, PROSKY_EPISODE_CACHE=0")
+        if x:
+            lines.append(f"- ours {name}, whole run with PROSKY_EPISODE_CACHE=0: {x['ours_1000_s']:.1f} s = "
+                         f"neat-python eval loop / {x['run_ratio_vs_np_eval']:.1f}: 1/100 bar "
+                         f"{'met' if x['bar_1_100_met'] else 'NOT met'}")
     for name in res["ours"]:
         x = v[name]
         how = "measured" if x["ours_1000_measured"] else "projected"
@@ -452,6 +484,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--np-generations", type=int, default=3,
                     help="neat-python timed generations (0: no neat-python baseline)")
     ap.add_argument("--full", action="store_true", help="also run our whole 1000-generation experiment")
+    ap.add_argument("--full-without-package", action="store_true",
+                    help="with --full, also each whole run with PROSKY_EPISODE_CACHE=0 (torch.compile's "
+                         "episode), after them")
     ap.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
     ap.add_argument("--no-numpy-env", action="store_true", help="skip the numpy-flavoured baseline env")
     ap.add_argument("--target-s", type=float, default=15.0, help="the whole-run time target, seconds")
