@@ -4,13 +4,13 @@ A compiled CPU episode (`EpisodeRunner`: one `torch.while_loop`, its loop in C++
 some 5-6 s before its first generation even when inductor's cache holds it: importing dynamo and
 inductor, dynamo's trace and the cache lookup. The same rollout exported with `torch.export` and compiled
 by AOTInductor loads in a few milliseconds through torch's C++ package loader, imports neither, and runs
-the episode about 6% faster (`python benchmarks/bench_aoti.py`: 7.95 against 8.46 ms at pop 50, load
-2.3 ms, the outputs bit for bit the same). Building a package takes longer than torch.compile (export
-and compile 14 s here, after torch.compile had filled inductor's cache), so a process never waits for
-one: where no package exists it compiles with torch.compile as before, and when it exits it starts a
-builder, a separate low-priority Python process (`BUILDER`; one at a time in a cache folder), which
-writes the packages it asked for, for the next process; if a build fails, a `.failed` file beside its
-package says why and no later process tries that key again.
+the episode about 6% faster (`python benchmarks/bench_aoti.py`: 7.98 against 8.53 ms at pop 50, this
+module's import and the load 7.9 ms, the outputs bit for bit the same). Building a package takes longer
+than torch.compile (14.3 s here, after torch.compile had filled inductor's cache), so a process never
+waits for one: where no package exists it compiles with torch.compile as before, and when it exits it
+starts a builder, a separate low-priority Python process (`BUILDER`; one at a time in a cache folder),
+which writes the packages it asked for, for the next process; if a build fails, a `.failed` file beside
+its package says why and no later process tries that key again.
 
 A package's name is a digest of everything its code depends on: the torch version, the source of every
 prosky module, the CPU (its code is compiled for this one's instruction set), torch's thread count, the
