@@ -26,6 +26,11 @@ from prosky.sim import UavNomaEnv, presets
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import neat_config_for
 
+# This measures the compiled evaluation's blocks through torch.compile, as its earlier
+# readings did: no episode packages (prosky.train.episode_cache), nor builders at its exit or its
+# workers'.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
+
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

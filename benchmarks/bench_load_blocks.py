@@ -17,6 +17,7 @@ then timed alternately in one process (--rounds each); prints the medians.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -34,6 +35,11 @@ from prosky.neat.tables import TablePopulation  # noqa: E402
 from prosky.sim import presets  # noqa: E402
 from prosky.train.evaluator import MIN_DEPTH, MIN_HIDDEN  # noqa: E402
 from prosky.train.neat_trainer import neat_config_for  # noqa: E402
+
+# This measures the load against block sizes through torch.compile, as its earlier
+# readings did: no episode packages (prosky.train.episode_cache), nor builders at its exit or its
+# workers'.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
 
 
 def genomes_of(pop_size: int):

@@ -26,6 +26,11 @@ import torch
 torch.set_num_threads(1)
 from prosky.sim import presets
 from prosky.train.neat_trainer import NeatTrainer, neat_config_for
+
+# This measures the compiled evaluation in processes through torch.compile, as its earlier
+# readings did: no episode packages (prosky.train.episode_cache), nor builders at its exit or its
+# workers'.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
 processes, generations, pop = (int(a) for a in sys.argv[1:4])
 scn = presets.reference_code()
 tr = NeatTrainer(scn, neat_config_for(scn, pop_size=pop), [0], compile=True, processes=processes)

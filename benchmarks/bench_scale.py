@@ -45,6 +45,11 @@ from prosky.sim import presets
 from prosky.train.allocator import keep_freed_memory
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for
 
+# This measures generations against population size through torch.compile, as its earlier
+# readings did: no episode packages (prosky.train.episode_cache), nor builders at its exit or its
+# workers'.
+os.environ["PROSKY_EPISODE_CACHE"] = "0"
+
 
 def graphs_compiled() -> int:
     """torch._dynamo's count of graphs compiled so far in this process (a private counter; 0 if gone)."""

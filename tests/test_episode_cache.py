@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import time
+import zipfile
 
 import pytest
 import torch
@@ -69,8 +70,9 @@ def cache(tmp_path_factory):
         try:
             ev, genomes = evaluator()
             compiled, _ = ev.evaluate(genomes)  # no package yet: torch.compile, and a build is asked for
-            ev.close()
-            assert ev.runner.package_path is None and not list(folder.iterdir())  # nothing before exit
+            assert ev.runner.package_path is None and ev.runner.last_run == "torch.compile"
+            assert [key for _, key in episode_cache._pending] == [package_path(folder, ev, genomes).stem]
+            ev.close()  # the worker's exit may start a builder for its own request (the same key)
             assert len(episode_cache.start_pending()) == 1  # what this process's exit does
             packages = []
             for _ in range(600):  # the builder: some 15-30 s here
@@ -91,10 +93,16 @@ def test_the_next_evaluator_runs_the_package_with_the_same_numbers(cache):
     ev, genomes = evaluator()
     fitness, _ = ev.evaluate(genomes)  # this process's block and the forked worker's
     ev.close()
-    assert ev.runner.package_path == package
-    torch.testing.assert_close(fitness, compiled, rtol=1e-6, atol=1e-5)
+    assert ev.runner.package_path == package and ev.runner.last_run == "package"
+    # the package's kernels are inductor's, as torch.compile's are: the same numbers bit for bit, so a
+    # run resumed on the other path ends where the unbroken run would
+    torch.testing.assert_close(fitness, compiled, rtol=0, atol=0)
     torch.testing.assert_close(fitness, eager, rtol=1e-4, atol=1e-3)  # float32 sums in another order
-    assert sorted(p.name for p in folder.iterdir()) == ["builder.log", package.name]  # no lock or request
+    # no request or temporary file left, the lock free
+    assert {p.name for p in folder.iterdir()} == {"builder.log", episode_cache.LOCK_NAME, package.name}
+    fd = episode_cache._try_lock(folder)
+    assert fd is not None
+    os.close(fd)
     assert not episode_cache._pending  # nothing more to build
 
 
@@ -105,7 +113,7 @@ def test_a_fresh_process_runs_the_package_without_dynamo(cache):
                                     text=True, timeout=300).stdout.splitlines()[-1])
     assert out["package"] == str(package)
     assert not out["dynamo"]
-    torch.testing.assert_close(torch.tensor(out["fitness"]), compiled, rtol=1e-6, atol=1e-5)
+    torch.testing.assert_close(torch.tensor(out["fitness"]), compiled, rtol=0, atol=0)
 
 
 def test_keys_follow_what_the_package_bakes_in():
@@ -142,24 +150,54 @@ def test_a_damaged_package_is_removed_and_torch_compile_serves(tmp_path, monkeyp
     assert set(started) == {path.stem}  # a builder is asked to make it again
     reference, _ = evaluator(processes=1, episode_cache=False)[0].evaluate(genomes)
     torch.testing.assert_close(fitness, reference, rtol=0, atol=0)
-
-
-def test_a_package_that_fails_to_run_is_dropped(tmp_path, monkeypatch, one_thread):
-    monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path))
-    monkeypatch.setattr(episode_cache, "request_build", lambda *a: False)
-
-    class Refuses:
-        def run(self, tensors):
-            raise RuntimeError("expected other shapes")
-
-    monkeypatch.setattr(episode_cache, "load", lambda path: Refuses())
+    with zipfile.ZipFile(path, "w") as z:  # a whole archive this loader cannot load: left as it is
+        z.writestr("something", "else")
+    started.clear()
     ev, genomes = evaluator(processes=1)
-    path = package_path(tmp_path, ev, genomes)
-    path.write_bytes(b"stand-in")
+    ev.evaluate(genomes)
+    assert ev.runner.last_run == "torch.compile" and path.exists() and not started
+
+
+def test_inputs_the_package_was_not_built_for_go_through_torch_compile(cache, monkeypatch, one_thread):
+    folder, package, compiled, _ = cache
+    monkeypatch.setenv(episode_cache.ENV_VAR, str(folder))
+    ev, genomes = evaluator(processes=1)
+    net = ev._load(genomes, POP)
+    block = PopulationParams(*(t[:BLOCK] for t in net.params()))
+    fitness, _ = ev.runner.run(block, net.spec)
+    assert ev.runner.last_run == "package"
+    # the same values, laid out otherwise: the package would read them as contiguous (AOTInductor checks
+    # nothing), so they must not reach it
+    w = block.input_weight
+    strided = block._replace(input_weight=w.transpose(1, 2).contiguous().transpose(1, 2))
+    assert not strided.input_weight.is_contiguous() and torch.equal(strided.input_weight, w)
+    again, _ = ev.runner.run(strided, net.spec)
+    assert ev.runner.last_run == "torch.compile"
+    torch.testing.assert_close(again, fitness, rtol=0, atol=0)
+    torch.testing.assert_close(fitness, compiled[:BLOCK], rtol=0, atol=0)
+
+
+def test_a_forked_worker_lets_go_of_its_package(cache, tmp_path, monkeypatch, one_thread):
+    folder, package, compiled, _ = cache
+    monkeypatch.setenv(episode_cache.ENV_VAR, str(folder))
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # where the loader unpacks a package
+    ev, genomes = evaluator()
     fitness, _ = ev.evaluate(genomes)
-    assert ev.runner.package_path is None and not path.exists()
-    reference, _ = evaluator(processes=1, episode_cache=False)[0].evaluate(genomes)
-    torch.testing.assert_close(fitness, reference, rtol=0, atol=0)
+    assert len(list(tmp_path.glob("aotinductor_*"))) == 2  # this process's and the worker's
+    ev.close()
+    assert len(list(tmp_path.glob("aotinductor_*"))) == 1  # the worker's went with it
+    ev.runner.release()
+    assert not list(tmp_path.glob("aotinductor_*"))
+    torch.testing.assert_close(fitness, compiled, rtol=0, atol=0)
+
+
+def test_a_package_only_for_a_whole_episode_in_one_call():
+    from prosky.train.episode_runner import EpisodeRunner
+
+    env = UavNomaEnv(SCN, num_envs=2)
+    assert EpisodeRunner(env, 1, True, SCN.num_steps, 1, True, {}, episode_cache=True).episode_cache
+    assert not EpisodeRunner(env, 1, True, SCN.num_steps // 2, 1, True, {}, episode_cache=True).episode_cache
+    assert not EpisodeRunner(env, 1, True, SCN.num_steps, 1, False, {}, episode_cache=True).episode_cache
 
 
 def _request():
@@ -168,52 +206,89 @@ def _request():
     return ev.runner.build_request(net.params(), net.spec)
 
 
-def test_a_failed_build_is_recorded_and_not_tried_again(tmp_path, monkeypatch):
+def test_a_failed_build_is_recorded_and_tried_again_a_day_later(tmp_path, monkeypatch):
     request = _request()
     key = request.key()
-    job = tmp_path / f"{key}.request"
-    torch.save({"request": request}, job)
-    (tmp_path / f"{key}.lock").touch()
+    torch.save({"request": request}, tmp_path / f"{key}.request")
 
     def boom(request, path):
         raise RuntimeError("the exporter refused")
 
     monkeypatch.setattr(episode_cache, "build", boom)
-    assert episode_cache._main(str(job)) == 1
+    assert episode_cache._main(str(tmp_path)) == 1
     assert "the exporter refused" in (tmp_path / f"{key}.failed").read_text()
-    assert not job.exists() and not (tmp_path / f"{key}.lock").exists()
+    assert not (tmp_path / f"{key}.request").exists()
     monkeypatch.setattr(episode_cache, "_pending", {})
+    monkeypatch.setattr(episode_cache.atexit, "register", lambda f: None)
     assert episode_cache.request_build(request, tmp_path, key) is False and not episode_cache._pending
+    old = time.time() - episode_cache.RETRY_FAILED_S - 60
+    os.utime(tmp_path / f"{key}.failed", (old, old))
+    assert episode_cache.request_build(request, tmp_path, key) is True
 
 
-def test_builds_are_asked_for_at_exit_and_one_builder_runs_at_a_time(tmp_path, monkeypatch):
+def test_a_builder_builds_every_request_in_its_folder(tmp_path, monkeypatch):
     request = _request()
-    key = request.key()
+    other = dataclasses.replace(request, threads=request.threads + 1)
+    built = []
+
+    def fake_build(request, path):  # what build leaves: the package under its name
+        built.append(path.name)
+        path.write_bytes(b"package")
+
+    monkeypatch.setattr(episode_cache, "build", fake_build)
+    for r in (request, other):
+        torch.save({"request": r}, tmp_path / f"{r.key()}.request")
+    (tmp_path / f".{request.key()}.1234.tmp{episode_cache.SUFFIX}").write_bytes(b"a dead builder's")
+    (tmp_path / f"{other.key()}{episode_cache.SUFFIX}").write_bytes(b"built meanwhile")
+    assert episode_cache._main(str(tmp_path)) == 0
+    assert built == [f"{request.key()}{episode_cache.SUFFIX}"]  # the other one's package exists already
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [episode_cache.LOCK_NAME, *(f"{r.key()}{episode_cache.SUFFIX}" for r in (request, other))])
+
+
+def test_builds_are_asked_for_at_exit_and_one_builder_works_in_a_folder(tmp_path, monkeypatch):
+    request = _request()
     other = dataclasses.replace(request, threads=request.threads + 1)
     spawned, at_exit = [], []
     monkeypatch.setattr(episode_cache, "_pending", {})
     monkeypatch.setattr(episode_cache.atexit, "register", at_exit.append)
-    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda cmd, **k: spawned.append(cmd))
-    assert episode_cache.request_build(request, tmp_path, key) is True
+    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda cmd, **k: spawned.append((cmd, k["cwd"])))
+    assert episode_cache.request_build(request, tmp_path, request.key()) is True
     assert episode_cache.request_build(other, tmp_path, other.key()) is True
     assert at_exit == [episode_cache.start_pending] and not spawned  # registered once; nothing runs yet
+    assert not list(tmp_path.iterdir())
 
-    lock = tmp_path / "another key.lock"  # another process's builder works here: a later exit asks again
-    lock.touch()
-    assert episode_cache.start_pending() == [] and not spawned and not episode_cache._pending
-    old = time.time() - episode_cache.STALE_LOCK_S - 60
-    os.utime(lock, (old, old))  # that builder died
-
-    episode_cache.request_build(request, tmp_path, key)
-    episode_cache.request_build(other, tmp_path, other.key())
+    held = episode_cache._try_lock(tmp_path)  # a builder works here: it takes up the new requests
     jobs = episode_cache.start_pending()
-    assert sorted(j.name for j in jobs) == sorted(f"{k}.request" for k in (key, other.key()))
-    assert len(spawned) == 1 and spawned[0][-2:] == [str(j) for j in jobs]  # one builder, both jobs
-    assert all(j.exists() and j.with_suffix(".lock").exists() for j in jobs)  # the builder's to remove
+    assert sorted(j.name for j in jobs) == sorted(f"{r.key()}.request" for r in (request, other))
+    assert all(j.exists() for j in jobs) and not spawned and not episode_cache._pending
+    os.close(held)
+
+    episode_cache.request_build(request, tmp_path, request.key())
+    assert episode_cache.start_pending() == [tmp_path / f"{request.key()}.request"]
+    assert len(spawned) == 1
+    cmd, cwd = spawned[0]
+    assert cmd[-2:] == [str(episode_cache.ROOT), str(tmp_path)] and cwd == str(tmp_path)
     assert episode_cache.start_pending() == [] and len(spawned) == 1  # the same exit hook again: no more
 
 
+def test_the_builder_imports_this_prosky(tmp_path):
+    """BUILDER loads prosky from the parent's files, whatever prosky the folder it runs in would find."""
+    (tmp_path / "prosky").mkdir()
+    (tmp_path / "prosky" / "__init__.py").write_text("raise ImportError('the wrong prosky')\n")
+    tail = "from prosky.train.episode_cache import _main\nsys.exit(min(_main(sys.argv[2]), 1))\n"
+    assert episode_cache.BUILDER.endswith(tail)
+    code = episode_cache.BUILDER.removesuffix(tail) + "import prosky.train.episode_cache as m\n" \
+        "print(m.__file__)\n"
+    out = subprocess.run([sys.executable, "-c", code, str(episode_cache.ROOT), "-"], cwd=tmp_path, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    assert out == str(episode_cache.ROOT / "train" / "episode_cache.py")
+
+
 def test_the_cache_is_off_with_0_and_where_its_folder_cannot_be(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv(episode_cache.ENV_VAR, "relative")
+    assert episode_cache.cache_dir() == tmp_path / "relative"  # absolute: the builder runs elsewhere
     monkeypatch.setenv(episode_cache.ENV_VAR, "0")
     assert episode_cache.cache_dir() is None
     (tmp_path / "a file").write_text("")

@@ -7,57 +7,82 @@ by AOTInductor loads in a few milliseconds through torch's C++ package loader, i
 the episode about 6% faster (`python benchmarks/bench_aoti.py`: 7.98 against 8.53 ms at pop 50, this
 module's import and the load 7.9 ms, the outputs bit for bit the same). Building a package takes longer
 than torch.compile (14.3 s here, after torch.compile had filled inductor's cache), so a process never
-waits for one: where no package exists it compiles with torch.compile as before, and when it exits it
-starts a builder, a separate low-priority Python process (`BUILDER`; one at a time in a cache folder),
-which writes the packages it asked for, for the next process; if a build fails, a `.failed` file beside
-its package says why and no later process tries that key again.
+waits for one: where no package exists it compiles with torch.compile as before and asks for the
+package (`request_build`; at most `MAX_PENDING` a process), and when it exits (a multiprocessing child
+too) it writes the requests into the cache folder and starts a builder, a separate low-priority Python
+process (`BUILDER`), unless one works there already. A builder holds the folder's lock (`flock`, which
+the kernel drops however it ends), so one works at a time, and builds every request in the folder
+before it ends. A failed build leaves a `.failed` file that says why; its key is tried again a day later
+(`RETRY_FAILED_S`), or at once once that file is deleted.
 
-A package's name is a digest of everything its code depends on: the torch version, the source of every
-prosky module, the CPU (its code is compiled for this one's instruction set), torch's thread count, the
-scenario (every field), the user layouts (their clusters follow from them), the shapes and dtypes of the
-carried state and the genomes' tensors, the population's spec, the steps per call and per iteration,
-and inductor's options. The cache folder is `$PROSKY_EPISODE_CACHE` (`0` turns the cache off), else
-`$XDG_CACHE_HOME/prosky/episodes`, else `~/.cache/prosky/episodes`; a folder that cannot be made turns it
-off. Packages are written to a temporary name and renamed, so a reader sees a whole one or none.
+A package's name is a digest of what prosky bakes into its code: the torch version, the source of every
+prosky module (as this process imported it), the CPU (its code is compiled for this one's instruction
+set), torch's thread count, the scenario (every field), the user layouts (their clusters follow from
+them), the shapes and dtypes of the carried state and the genomes' tensors, the population's spec, the
+steps per call and per iteration, and prosky's inductor options (not inductor settings a process changes
+globally, nor the C++ compiler: the builder runs with torch's defaults). AOTInductor checks nothing of
+its inputs, so a runner hands a package only contiguous tensors of the shapes and dtypes it was built for
+(else torch.compile runs that episode). The cache folder is `$PROSKY_EPISODE_CACHE` (`0` turns the cache
+off), else `$XDG_CACHE_HOME/prosky/episodes`, else `~/.cache/prosky/episodes`; a folder that cannot be
+made or written turns it off. It grows by about 1.9 MB a package (every change to prosky's source makes
+new names), and may be emptied at any time. Packages are written to a temporary name and renamed, so a
+reader sees a whole one or none; a file that is not one (no zip archive) is removed.
 """
 
 from __future__ import annotations
 
 import atexit
 import dataclasses
-import functools
+import fcntl
 import hashlib
 import json
+import multiprocessing.util
 import os
 import platform
 import subprocess
 import sys
 import time
 import traceback
+import zipfile
 from pathlib import Path
 
 import torch
 
 #: The environment variable that moves the cache folder, or turns the cache off with "0".
 ENV_VAR = "PROSKY_EPISODE_CACHE"
-#: A builder's lock older than this (seconds) is taken for a builder that died.
-STALE_LOCK_S = 30 * 60
 SUFFIX = ".pt2"
-#: The builder process: at the lowest priority before it imports anything, then this module's `_main`.
-BUILDER = ("import os, sys; os.nice(19); from prosky.train.episode_cache import _main; "
-           "sys.exit(min(_main(*sys.argv[1:]), 1))")
+#: A failed build is tried again after this long (seconds; deleting its `.failed` file retries at once).
+RETRY_FAILED_S = 24 * 3600
+#: The folder's builder lock: held (flock) by the one builder at work there; the kernel drops it when
+#: the builder ends, however it ends.
+LOCK_NAME = "builder.lock"
 ROOT = Path(__file__).resolve().parents[1]  # the prosky package
+#: The builder process: at the lowest priority before it imports anything, then prosky from the parent's
+#: own files (argv[1], the package's folder; not whatever prosky sys.path would find), then `_main`.
+BUILDER = """import os, sys
+os.nice(19)
+import importlib.util
+root = sys.argv[1]
+spec = importlib.util.spec_from_file_location("prosky", os.path.join(root, "__init__.py"),
+                                              submodule_search_locations=[root])
+module = importlib.util.module_from_spec(spec)
+sys.modules["prosky"] = module
+spec.loader.exec_module(module)
+from prosky.train.episode_cache import _main
+sys.exit(min(_main(sys.argv[2]), 1))
+"""
 
 
 def supported() -> bool:
     """Whether this torch can load AOTInductor packages without importing inductor, on Linux (where the
-    builders' locks and detached processes were tried)."""
+    builder's file lock and detached process were tried)."""
     aoti = getattr(torch._C, "_aoti", None)
     return sys.platform.startswith("linux") and hasattr(aoti, "AOTIModelPackageLoader")
 
 
 def cache_dir() -> Path | None:
-    """The cache folder, created if missing; None where the cache is off or the folder cannot be made."""
+    """The cache folder (absolute), created if missing; None where the cache is off or the folder cannot
+    be made or written."""
     value = os.environ.get(ENV_VAR)
     if value == "0" or not supported():
         return None
@@ -67,15 +92,16 @@ def cache_dir() -> Path | None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         folder = Path(base) / "prosky" / "episodes"
     try:
+        folder = folder.resolve()
         folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
+    except (OSError, RuntimeError):
         return None
     return folder if os.access(folder, os.W_OK | os.X_OK) else None
 
 
-@functools.lru_cache(maxsize=1)
-def code_digest() -> str:
-    """A digest of every prosky module's source: any change to the code makes new packages."""
+def _code_digest() -> str:
+    """A digest of every prosky module's source as this process imported it (read at import): any change
+    to the code makes new packages."""
     h = hashlib.sha256()
     for path in sorted(ROOT.rglob("*.py")):
         h.update(str(path.relative_to(ROOT)).encode())
@@ -83,8 +109,7 @@ def code_digest() -> str:
     return h.hexdigest()
 
 
-@functools.lru_cache(maxsize=1)
-def machine_digest() -> str:
+def _machine_digest() -> str:
     """The CPU's model and instruction-set flags (packages hold code compiled for them)."""
     text = platform.machine() + platform.processor()
     try:
@@ -94,6 +119,10 @@ def machine_digest() -> str:
     except OSError:
         pass
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+CODE_DIGEST = _code_digest()
+MACHINE_DIGEST = _machine_digest()
 
 
 @dataclasses.dataclass
@@ -116,7 +145,7 @@ class BuildRequest:
     def key(self) -> str:
         """The package's name: a digest of everything its code depends on (the clusters follow from
         the users and the scenario, and the code that derives them is in the code digest)."""
-        parts = {"torch": torch.__version__, "code": code_digest(), "machine": machine_digest(),
+        parts = {"torch": torch.__version__, "code": CODE_DIGEST, "machine": MACHINE_DIGEST,
                  "threads": self.threads, "scenario": repr(self.scenario), "dtype": str(self.dtype),
                  "num_envs": self.num_envs, "envs_per_genome": self.envs_per_genome, "chunk": self.chunk,
                  "unroll": self.unroll, "spec": repr(self.spec),
@@ -169,123 +198,149 @@ def build(request: BuildRequest, path: Path) -> Path:
 
 
 def load(path: Path):
-    """The package's loader (`run(list of tensors) -> list of tensors`), or None if it cannot be loaded
-    (then the file is removed, so that a builder makes it again)."""
+    """The package's loader (`run(list of tensors) -> list of tensors`), or None if it cannot be loaded.
+    A file that is not a package (no zip archive: cut short, say) is removed, so that a builder makes
+    it again; a package this process cannot load (its temporary folder unwritable, another torch's
+    loader) is left as it is, and this process uses torch.compile."""
     try:
         return torch._C._aoti.AOTIModelPackageLoader(str(path), "model", False, 1, -1)
-    except Exception:  # a damaged or foreign file: torch.compile serves this process
-        path.unlink(missing_ok=True)
+    except Exception:
+        try:
+            if not zipfile.is_zipfile(path):
+                path.unlink(missing_ok=True)
+        except OSError:
+            pass
         return None
 
 
-def _lock(folder: Path, key: str) -> Path | None:
-    """The builder's lock for `key`, taken (created exclusively), or None if a live builder holds it."""
-    lock = folder / f"{key}.lock"
-    for _ in range(2):
-        try:
-            os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
-            return lock
-        except FileExistsError:
-            try:
-                if time.time() - lock.stat().st_mtime < STALE_LOCK_S:
-                    return None
-                lock.unlink()  # its builder died: take it over
-            except FileNotFoundError:
-                pass
-        except OSError:
-            return None
-    return None
+def _failed_recently(folder: Path, key: str) -> bool:
+    """Whether a build of `key` failed less than `RETRY_FAILED_S` ago."""
+    try:
+        return time.time() - (folder / f"{key}.failed").stat().st_mtime < RETRY_FAILED_S
+    except OSError:
+        return False
 
 
-def _building(folder: Path) -> bool:
-    """Whether a live builder (a lock younger than `STALE_LOCK_S`) works in `folder`."""
-    now = time.time()
-    for lock in folder.glob("*.lock"):
-        try:
-            if now - lock.stat().st_mtime < STALE_LOCK_S:
-                return True
-        except FileNotFoundError:  # its builder just finished
-            pass
-    return False
-
-
-#: Builds asked for by this process: (folder, key) -> request, started when it exits.
+#: Builds asked for by this process: (folder, key) -> request, handed to a builder when it exits.
 _pending: dict[tuple[Path, str], BuildRequest] = {}
+#: The most builds one process asks for (the first ones): a process that makes new layouts or scenarios
+#: all the time would otherwise leave a builder minutes of packages that nothing may load again.
+MAX_PENDING = 4
 
 
 def request_build(request: BuildRequest, folder: Path, key: str) -> bool:
-    """Ask for `key`'s package to be built when this process exits, unless it exists or an earlier build
-    of it failed; True if asked. At exit nothing of this process runs any more, so the builder never
-    slows its episodes (one beside the quick start's run, on this 2-core VM: 30.9 s against 26.6 s
-    without it, ad hoc); the episodes of a process started while it builds share the CPU with it."""
-    if (folder / f"{key}.failed").exists() or (folder / f"{key}{SUFFIX}").exists():
+    """Ask for `key`'s package to be built when this process exits (a multiprocessing child too, when it
+    ends), unless it exists, its build failed within `RETRY_FAILED_S`, or `MAX_PENDING` builds are
+    asked for already; True if asked. At exit nothing of this process runs any more, so the
+    builder never slows its episodes (one beside the quick start's run, on this 2-core VM: 30.9 s
+    against 26.6 s without it, ad hoc); the episodes of a process started while it builds share the
+    CPU with it."""
+    if (folder / f"{key}{SUFFIX}").exists() or _failed_recently(folder, key) or len(_pending) >= MAX_PENDING:
         return False
     if not _pending:
         atexit.register(start_pending)
+        if multiprocessing.parent_process() is not None:  # a multiprocessing child skips atexit
+            multiprocessing.util.Finalize(None, start_pending, exitpriority=0)
     _pending[(folder, key)] = request
     return True
 
 
+def _try_lock(folder: Path):
+    """The folder's builder lock, taken without waiting (an open file: closing it releases), or None
+    if a builder holds it."""
+    fd = os.open(folder / LOCK_NAME, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
 def start_pending() -> list[Path]:
-    """Start one builder process for the builds asked for (each folder's, one at a time, one after the
-    other) unless a builder works in that folder already; the job files it was given. Run at exit."""
-    jobs: dict[Path, list[Path]] = {}
+    """Write this process's pending requests into their folders (`KEY.request`, renamed into place) and
+    start a builder in each folder where none works (one that works there takes them up before it
+    ends); the request files written. Run at exit."""
+    written: dict[Path, list[Path]] = {}
     for (folder, key), request in list(_pending.items()):
         del _pending[(folder, key)]
-        if folder not in jobs and _building(folder):  # another process's builder: a later exit asks again
-            continue
-        if (folder / f"{key}{SUFFIX}").exists() or _lock(folder, key) is None:
-            continue
-        job = folder / f"{key}.request"
+        job, tmp = folder / f"{key}.request", folder / f".{key}.request.{os.getpid()}"
         try:
-            torch.save({"request": request}, job)
+            torch.save({"request": request}, tmp)
+            os.replace(tmp, job)
         except Exception:  # a full disk, say: no build, torch.compile stays
-            (folder / f"{key}.lock").unlink(missing_ok=True)
-            job.unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             continue
-        jobs.setdefault(folder, []).append(job)
-    for folder, paths in jobs.items():
+        written.setdefault(folder, []).append(job)
+    for folder in written:
         try:
-            with open(folder / "builder.log", "wb") as log:  # the latest builder's output
-                subprocess.Popen([sys.executable, "-c", BUILDER, *map(str, paths)],
+            fd = _try_lock(folder)
+            if fd is None:
+                continue  # a builder works there: it reads the folder's requests again before it ends
+            os.close(fd)  # free for the builder (a second one started meanwhile waits for the first)
+            with open(folder / "builder.log", "ab") as log:
+                subprocess.Popen([sys.executable, "-c", BUILDER, str(ROOT), str(folder)],
                                  stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
-                                 cwd=str(ROOT.parent), env=dict(os.environ, PYTHONPATH=_pythonpath()))
-        except Exception:  # no builder: the locks and jobs go
-            for job in paths:
-                job.with_suffix(".lock").unlink(missing_ok=True)
-                job.unlink(missing_ok=True)
-    return [job for paths in jobs.values() for job in paths]
+                                 cwd=str(folder))
+        except Exception:  # no builder now: the requests wait for the next exit's
+            continue
+    return [job for jobs in written.values() for job in jobs]
 
 
-def _pythonpath() -> str:
-    """This process's import path for prosky first, so that the builder imports the same code."""
-    rest = os.environ.get("PYTHONPATH")
-    return str(ROOT.parent) + (os.pathsep + rest if rest else "")
+def _main(folder: str) -> int:
+    """The builder process (`BUILDER`): hold the folder's lock (waiting for a builder that works there),
+    then build every `KEY.request` in the folder, oldest first, until none is left; the number that
+    failed (each leaves `KEY.failed` saying why)."""
+    folder_path = Path(folder)
+    fd = os.open(folder_path / LOCK_NAME, os.O_CREAT | os.O_RDWR, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # released by the kernel when this process ends
+    for leftover in folder_path.glob(f".*.tmp{SUFFIX}"):  # of a builder that died mid-build
+        leftover.unlink(missing_ok=True)
+    failed, tried = 0, set()
 
+    def waiting() -> list[Path]:  # the requests not tried yet, oldest first
+        def age(p: Path) -> float:
+            try:
+                return p.stat().st_mtime
+            except OSError:
+                return 0.0
 
-def _main(*jobs: str) -> int:
-    """The builder process (`BUILDER`): build each requested package in turn, or record why not in a
-    `.failed` file; always drop its lock. The number of builds that failed."""
-    failed = 0
-    for job in jobs:
-        failed += _build_job(Path(job))
-    return failed
+        return sorted((p for p in folder_path.glob("*.request") if p.name not in tried), key=age)
+
+    while True:
+        jobs = waiting()
+        if not jobs:
+            os.close(fd)  # free; then look once more, for a request written while the lock was held
+            if not waiting():
+                return failed
+            fd = os.open(folder_path / LOCK_NAME, os.O_CREAT | os.O_RDWR, 0o644)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            continue
+        tried.add(jobs[0].name)
+        try:
+            failed += _build_job(jobs[0])
+        except Exception:  # even recording the failure failed (a full disk): on to the next
+            failed += 1
 
 
 def _build_job(job_path: Path) -> int:
-    """One job of `_main`: 0 if its package was built, else 1."""
+    """One job of `_main`: 0 if its package was built, else 1 (and `KEY.failed` says why)."""
     folder, key = job_path.parent, job_path.name.removesuffix(".request")
     try:
         request: BuildRequest = torch.load(job_path, weights_only=False)["request"]  # our own file
+        job_path.unlink(missing_ok=True)
         if request.key() != key:  # this builder imports other code than its parent ran
             raise RuntimeError("the request's key does not match this process's code")
-        build(request, folder / f"{key}{SUFFIX}")
+        if not (folder / f"{key}{SUFFIX}").exists():
+            build(request, folder / f"{key}{SUFFIX}")
+        (folder / f"{key}.failed").unlink(missing_ok=True)
         return 0
     except Exception:
-        tmp = folder / f".{key}.failed.{os.getpid()}"
-        tmp.write_text(traceback.format_exc())
-        os.replace(tmp, folder / f"{key}.failed")
-        return 1
-    finally:
         job_path.unlink(missing_ok=True)
-        (folder / f"{key}.lock").unlink(missing_ok=True)
+        tmp = folder / f".{key}.failed.{os.getpid()}"
+        try:
+            tmp.write_text(traceback.format_exc())
+            os.replace(tmp, folder / f"{key}.failed")
+        except OSError:
+            tmp.unlink(missing_ok=True)
+        return 1

@@ -19,6 +19,11 @@ OPTIONAL_OPTIONS = ("unsafe_marked_cacheable_functions",)
 NOT_FOR_PACKAGES = ("cpp_wrapper", *OPTIONAL_OPTIONS)
 
 
+def _signature(tensors) -> tuple:
+    """Shapes, dtypes and contiguity of a package's inputs."""
+    return tuple((tuple(t.shape), t.dtype, t.is_contiguous()) for t in tensors)
+
+
 def supported_options(options: dict) -> dict:
     """`options` less the optional keys the installed inductor lacks (torch.compile rejects an unknown
     one)."""
@@ -46,11 +51,14 @@ class EpisodeRunner:
         self.env, self.e = env, envs_per_genome
         self.compile, self.chunk, self.unroll, self.episode_loop = compile, chunk, unroll, episode_loop
         self.options = options
-        self.episode_cache = bool(episode_cache and compile and episode_loop and env.device.type == "cpu")
+        # (a package is the whole episode in one call: chunk = num_steps, as the evaluator's CPU loop has it)
+        self.episode_cache = bool(episode_cache and compile and episode_loop and env.device.type == "cpu"
+                                  and chunk == env.scenario.num_steps)
         self._fused = None
         self._fused_key = None
         self._package = None  # (memo key, pid, loader or None)
         self.package_path = None  # the package this runner ran from, if any
+        self.last_run = None  # how the last episode ran: "package", "torch.compile" or "eager"
 
     @torch.no_grad()
     def run(self, params: PopulationParams, spec: PopulationSpec) -> tuple[torch.Tensor, torch.Tensor]:
@@ -61,23 +69,25 @@ class EpisodeRunner:
         total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
         if self.compile:
             step, state, alpha = env.functional()
-            package = self._cached_episode(params, spec) if self.episode_cache else None
-            if package is not None:
-                try:
-                    state, alpha, obs, total_r, total_se = package.run([state, alpha, obs, total_r,
-                                                                        total_se, *params])
-                    return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
-                except Exception:  # a package that does not take these tensors: torch.compile instead
-                    self._drop_package()
+            inputs = [state, alpha, obs, total_r, total_se, *params]
+            package = self._cached_episode(inputs, spec) if self.episode_cache else None
+            # the package checks nothing of its inputs: it reads them as the contiguous tensors of the
+            # shapes and dtypes it was built for (memo'd with it), or torch.compile runs this episode
+            if package is not None and self._package[3] == _signature(inputs):
+                state, alpha, obs, total_r, total_se = package.run(inputs)
+                self.last_run = "package"
+                return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
             fused = self._fused_rollout(step, spec)
             for _ in range(T // self.chunk):
                 state, alpha, obs, total_r, total_se = fused(state, alpha, obs, total_r, total_se, params)
+            self.last_run = "torch.compile"
         else:
             for _ in range(T):
                 scores = population_forward(obs, params, spec)  # [G, E, n_out]
                 obs, r, _, _, info = env.step(scores.argmax(-1).view(-1))
                 total_r += r
                 total_se += info["se"].sum(-1)
+            self.last_run = "eager"
         return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
 
     def rollout_fn(self, step, spec: PopulationSpec):
@@ -108,14 +118,17 @@ class EpisodeRunner:
 
         return rollout_chunk
 
-    def _cached_episode(self, params: PopulationParams, spec: PopulationSpec):
+    def _cached_episode(self, inputs: list, spec: PopulationSpec):
         """The episode's loaded package, or None (then its build is asked for, at exit): looked up
-        once per spec, layouts and shapes in each process (a forked worker loads its own)."""
+        once per spec, layouts and shapes in each process (a forked worker loads its own). `inputs`:
+        the carried tensors, then the genomes' (`PopulationParams`) ones."""
         env = self.env
+        params = PopulationParams(*inputs[5:])
         memo = (spec, id(env.users), id(env.clusters), tuple(tuple(t.shape) for t in params))
         if self._package is not None and self._package[:2] == (memo, os.getpid()):
             return self._package[2]
-        loader, self.package_path = None, None
+        self.release()
+        loader, signature = None, None
         folder = episode_cache.cache_dir()
         if folder is not None:
             request = self.build_request(params, spec)
@@ -123,26 +136,27 @@ class EpisodeRunner:
             path = folder / f"{key}{episode_cache.SUFFIX}"
             loader = episode_cache.load(path) if path.exists() else None
             if loader is None:
-                episode_cache.request_build(request, folder, key)
+                if not path.exists():  # (a package this process cannot load stays: no build for it)
+                    episode_cache.request_build(request, folder, key)
             else:
                 self.package_path = path
-        self._package = (memo, os.getpid(), loader)
+                # what the builder traced: this env's fresh carried tensors and the contiguous params
+                signature = tuple((tuple(t.shape), t.dtype, True) for t in (*inputs[:5], *request.params))
+        self._package = (memo, os.getpid(), loader, signature)
         return loader
+
+    def release(self) -> None:
+        """Let go of the loaded package (its loader's temporary folder goes with it); a forked worker
+        does so before it ends, since its exit skips destructors."""
+        self._package, self.package_path = None, None
 
     def build_request(self, params: PopulationParams, spec: PopulationSpec) -> episode_cache.BuildRequest:
         """What a builder needs to make this runner's episode for `params`' shapes into a package."""
         env = self.env
         return episode_cache.BuildRequest(
-            env.scenario, env.users, env.dtype, env.num_envs, self.e, self.chunk, self.unroll, spec,
-            tuple(t.clone() for t in params),
+            env.scenario, env.users.clone(), env.dtype, env.num_envs, self.e, self.chunk, self.unroll, spec,
+            tuple(t.clone(memory_format=torch.contiguous_format) for t in params),
             {k: v for k, v in self.options.items() if k not in NOT_FOR_PACKAGES}, torch.get_num_threads())
-
-    def _drop_package(self) -> None:
-        """Stop using the loaded package, and remove its file (a builder makes it again)."""
-        if self.package_path is not None:
-            self.package_path.unlink(missing_ok=True)
-        self._package = (self._package[0], os.getpid(), None)
-        self.package_path = None
 
     def _fused_rollout(self, step, spec: PopulationSpec):
         """The compiled `chunk`-step function for `spec` (rebuilt only when it or the layouts change)."""

@@ -121,6 +121,14 @@ def _serve(conn, parent_end, runner: EpisodeRunner) -> None:
     torch.set_num_threads(1)
     parent = multiprocessing.parent_process()
     watched = [conn] + ([parent.sentinel] if parent is not None else [])
+    try:
+        _serve_jobs(conn, watched, runner)
+    finally:  # a child's exit skips destructors: an episode package's loader must go before it
+        runner.release()
+
+
+def _serve_jobs(conn, watched, runner: EpisodeRunner) -> None:
+    """`_serve`'s loop."""
     while True:
         if conn not in multiprocessing.connection.wait(watched):
             return  # the parent is gone
