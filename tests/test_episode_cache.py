@@ -58,14 +58,27 @@ def package_path(folder, ev: PopulationEvaluator, genomes):
     return folder / f"{ev.runner.build_request(block, net.spec).key()}{episode_cache.SUFFIX}"
 
 
+def builder_done(folder) -> bool:
+    """No request left in `folder` and its builder lock free."""
+    if list(folder.glob("*.request")):
+        return False
+    fd = episode_cache._try_lock(folder)
+    if fd is None:
+        return False
+    os.close(fd)
+    return True
+
+
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    """The cache on in a folder of its own, one torch thread; yields (folder, package, torch.compile's
-    fitness, eager fitness) once a builder started by a first evaluation has written the package."""
-    folder = tmp_path_factory.mktemp("episodes")
+    """The cache on in a folder of its own, one torch thread; yields (the cache's folder, the package,
+    torch.compile's fitness, eager fitness) once a builder started at a first evaluation's "exit" has
+    written the package (in the folder's subfolder for this setup)."""
+    base = tmp_path_factory.mktemp("episodes")
+    folder = base / episode_cache.SETUP
     threads = torch.get_num_threads()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv(episode_cache.ENV_VAR, str(folder))
+        mp.setenv(episode_cache.ENV_VAR, str(base))
         torch.set_num_threads(1)
         try:
             ev, genomes = evaluator()
@@ -74,22 +87,22 @@ def cache(tmp_path_factory):
             assert [key for _, key in episode_cache._pending] == [package_path(folder, ev, genomes).stem]
             ev.close()  # the worker's exit may start a builder for its own request (the same key)
             assert len(episode_cache.start_pending()) == 1  # what this process's exit does
-            packages = []
             for _ in range(600):  # the builder: some 15-30 s here
-                packages = list(folder.glob(f"*{episode_cache.SUFFIX}"))
-                if packages or list(folder.glob("*.failed")) or not list(folder.glob("*.lock")):
+                if builder_done(folder):
                     break
                 time.sleep(0.5)
+            packages = list(folder.glob(f"*{episode_cache.SUFFIX}"))
             failed = [p.read_text() for p in folder.glob("*.failed")]
-            assert len(packages) == 1, f"no package: {failed or list(folder.iterdir())}"
+            assert len(packages) == 1 and not failed, f"no package: {failed or list(folder.iterdir())}"
             eager, _ = PopulationEvaluator(UavNomaEnv(SCN, num_envs=POP), ev.config, POP).evaluate(genomes)
-            yield folder, packages[0], compiled, eager
+            yield base, packages[0], compiled, eager
         finally:
             torch.set_num_threads(threads)
 
 
 def test_the_next_evaluator_runs_the_package_with_the_same_numbers(cache):
-    folder, package, compiled, eager = cache
+    base, package, compiled, eager = cache
+    folder = package.parent
     ev, genomes = evaluator()
     fitness, _ = ev.evaluate(genomes)  # this process's block and the forked worker's
     ev.close()
@@ -107,8 +120,8 @@ def test_the_next_evaluator_runs_the_package_with_the_same_numbers(cache):
 
 
 def test_a_fresh_process_runs_the_package_without_dynamo(cache):
-    folder, package, compiled, _ = cache
-    env = dict(os.environ, **{episode_cache.ENV_VAR: str(folder)})
+    base, package, compiled, _ = cache
+    env = dict(os.environ, **{episode_cache.ENV_VAR: str(base)})
     out = json.loads(subprocess.run([sys.executable, "-c", FRESH], env=env, check=True, capture_output=True,
                                     text=True, timeout=300).stdout.splitlines()[-1])
     assert out["package"] == str(package)
@@ -140,27 +153,32 @@ def test_keys_follow_what_the_package_bakes_in():
 
 def test_a_damaged_package_is_removed_and_torch_compile_serves(tmp_path, monkeypatch, one_thread):
     monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path))
-    started = []
+    started, real_request_build = [], episode_cache.request_build
     monkeypatch.setattr(episode_cache, "request_build", lambda request, folder, key: started.append(key))
     ev, genomes = evaluator(processes=1)
-    path = package_path(tmp_path, ev, genomes)
+    path = package_path(episode_cache.cache_dir(), ev, genomes)  # tmp_path's subfolder for this setup
     path.write_bytes(b"not a package")
     fitness, _ = ev.evaluate(genomes)
     assert ev.runner.package_path is None and not path.exists()
     assert set(started) == {path.stem}  # a builder is asked to make it again
     reference, _ = evaluator(processes=1, episode_cache=False)[0].evaluate(genomes)
     torch.testing.assert_close(fitness, reference, rtol=0, atol=0)
-    with zipfile.ZipFile(path, "w") as z:  # a whole archive this loader cannot load: left as it is
+    assert not path.with_suffix(".failed").exists()  # cut short: built again at the next exit
+    with zipfile.ZipFile(path, "w") as z:  # a whole archive this loader cannot load
         z.writestr("something", "else")
     started.clear()
     ev, genomes = evaluator(processes=1)
     ev.evaluate(genomes)
-    assert ev.runner.last_run == "torch.compile" and path.exists() and not started
+    assert ev.runner.last_run == "torch.compile" and not path.exists() and set(started) == {path.stem}
+    assert "loading" in path.with_suffix(".failed").read_text()
+    monkeypatch.setattr(episode_cache, "_pending", {})
+    request = ev.runner.build_request(PopulationParams(*(t[:BLOCK] for t in ev.net.params())), ev.net.spec)
+    assert real_request_build(request, path.parent, path.stem) is False  # it waits a day
 
 
 def test_inputs_the_package_was_not_built_for_go_through_torch_compile(cache, monkeypatch, one_thread):
-    folder, package, compiled, _ = cache
-    monkeypatch.setenv(episode_cache.ENV_VAR, str(folder))
+    base, package, compiled, _ = cache
+    monkeypatch.setenv(episode_cache.ENV_VAR, str(base))
     ev, genomes = evaluator(processes=1)
     net = ev._load(genomes, POP)
     block = PopulationParams(*(t[:BLOCK] for t in net.params()))
@@ -178,8 +196,8 @@ def test_inputs_the_package_was_not_built_for_go_through_torch_compile(cache, mo
 
 
 def test_a_forked_worker_lets_go_of_its_package(cache, tmp_path, monkeypatch, one_thread):
-    folder, package, compiled, _ = cache
-    monkeypatch.setenv(episode_cache.ENV_VAR, str(folder))
+    base, package, compiled, _ = cache
+    monkeypatch.setenv(episode_cache.ENV_VAR, str(base))
     monkeypatch.setenv("TMPDIR", str(tmp_path))  # where the loader unpacks a package
     ev, genomes = evaluator()
     fitness, _ = ev.evaluate(genomes)
@@ -251,6 +269,7 @@ def test_builds_are_asked_for_at_exit_and_one_builder_works_in_a_folder(tmp_path
     other = dataclasses.replace(request, threads=request.threads + 1)
     spawned, at_exit = [], []
     monkeypatch.setattr(episode_cache, "_pending", {})
+    monkeypatch.setattr(episode_cache, "_hooked_pid", None)  # no hooks yet (earlier tests asked)
     monkeypatch.setattr(episode_cache.atexit, "register", at_exit.append)
     monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda cmd, **k: spawned.append((cmd, k["cwd"])))
     assert episode_cache.request_build(request, tmp_path, request.key()) is True
@@ -286,16 +305,90 @@ def test_the_builder_imports_this_prosky(tmp_path):
 
 
 def test_the_cache_is_off_with_0_and_where_its_folder_cannot_be(tmp_path, monkeypatch):
+    setup = episode_cache.SETUP  # this torch's, prosky source's and CPU's subfolder
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv(episode_cache.ENV_VAR, "relative")
-    assert episode_cache.cache_dir() == tmp_path / "relative"  # absolute: the builder runs elsewhere
+    assert episode_cache.cache_dir() == tmp_path / "relative" / setup  # absolute: the builder runs elsewhere
     monkeypatch.setenv(episode_cache.ENV_VAR, "0")
     assert episode_cache.cache_dir() is None
     (tmp_path / "a file").write_text("")
     monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path / "a file" / "episodes"))
     assert episode_cache.cache_dir() is None
     monkeypatch.setenv(episode_cache.ENV_VAR, str(tmp_path / "episodes"))
-    assert episode_cache.cache_dir() == tmp_path / "episodes" and (tmp_path / "episodes").is_dir()
+    assert episode_cache.cache_dir() == tmp_path / "episodes" / setup
+    assert (tmp_path / "episodes" / setup).is_dir()
     monkeypatch.delenv(episode_cache.ENV_VAR)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert episode_cache.cache_dir() == tmp_path / "xdg" / "prosky" / "episodes"
+    assert episode_cache.cache_dir() == tmp_path / "xdg" / "prosky" / "episodes" / setup
+
+
+def test_a_forked_child_hands_over_only_its_own_requests(tmp_path, monkeypatch):
+    request = _request()
+    monkeypatch.setattr(episode_cache, "_pending", {})
+    monkeypatch.setattr(episode_cache, "_hooked_pid", None)
+    monkeypatch.setattr(episode_cache.atexit, "register", lambda f: None)
+    assert episode_cache.request_build(request, tmp_path, request.key())
+    pid = os.fork()
+    if pid == 0:  # the child (os.register_at_fork cleared its copy): it registers its own exit hook
+        ok = not episode_cache._pending and episode_cache._hooked_pid != os.getpid()
+        other = dataclasses.replace(request, threads=request.threads + 1)
+        ok = ok and episode_cache.request_build(other, tmp_path, other.key())
+        ok = ok and episode_cache._hooked_pid == os.getpid() and len(episode_cache._pending) == 1
+        os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert list(episode_cache._pending) == [(tmp_path, request.key())]
+
+
+def test_a_forked_child_keeps_the_loader_it_inherited(tmp_path):
+    from prosky.train import episode_runner
+
+    marker = tmp_path / "destroyed"
+
+    class Loader:
+        def __del__(self):  # what the real loader's destructor does to the parent's unpacked folder
+            marker.write_text(str(os.getpid()))
+
+    runner = episode_runner.EpisodeRunner(UavNomaEnv(SCN, num_envs=2), 1, True, SCN.num_steps, 1, True, {})
+    runner._package = ("memo", os.getpid(), Loader(), None)
+    pid = os.fork()
+    if pid == 0:
+        runner.release()
+        os._exit(0)
+    os.waitpid(pid, 0)
+    assert not marker.exists()  # the child did not destroy the parent's loader
+    runner.release()
+    assert marker.read_text() == str(os.getpid())  # the parent's own release does
+
+
+def test_a_builder_that_dies_while_building_leaves_a_failure(tmp_path, monkeypatch):
+    request = _request()
+    key = request.key()
+    torch.save({"request": request}, tmp_path / f"{key}.request")
+    seen = []
+
+    def dies(request, path):  # the marker is there while it builds; this build "ends" the builder
+        seen.append((tmp_path / f"{key}.failed").read_text())
+        raise SystemExit("killed")
+
+    monkeypatch.setattr(episode_cache, "build", dies)
+    with pytest.raises(SystemExit):
+        episode_cache._main(str(tmp_path))
+    assert "ended while it built" in seen[0]
+    assert "ended while it built" in (tmp_path / f"{key}.failed").read_text()
+    assert not (tmp_path / f"{key}.request").exists() and builder_done(tmp_path)
+
+
+def test_a_second_builder_ends_at_once_and_another_setups_request_is_skipped(tmp_path, monkeypatch):
+    request = _request()
+    key = request.key()
+    job = tmp_path / f"{key}.request"
+    torch.save({"request": request}, job)
+    monkeypatch.setattr(episode_cache, "build", lambda r, p: pytest.fail("built"))
+    held = episode_cache._try_lock(tmp_path)
+    assert episode_cache._main(str(tmp_path)) == 0 and job.exists()  # the holder takes it up
+    os.close(held)
+    moved = tmp_path / f"{'0' * 32}.request"  # a request under a key this code does not give it
+    job.rename(moved)
+    assert episode_cache._main(str(tmp_path)) == 0
+    assert not moved.exists() and not list(tmp_path.glob("*.failed"))  # dropped, nothing recorded

@@ -9,11 +9,12 @@ module's import and the load 7.9 ms, the outputs bit for bit the same). Building
 than torch.compile (14.3 s here, after torch.compile had filled inductor's cache), so a process never
 waits for one: where no package exists it compiles with torch.compile as before and asks for the
 package (`request_build`; at most `MAX_PENDING` a process), and when it exits (a multiprocessing child
-too) it writes the requests into the cache folder and starts a builder, a separate low-priority Python
-process (`BUILDER`), unless one works there already. A builder holds the folder's lock (`flock`, which
-the kernel drops however it ends), so one works at a time, and builds every request in the folder
-before it ends. A failed build leaves a `.failed` file that says why; its key is tried again a day later
-(`RETRY_FAILED_S`), or at once once that file is deleted.
+too, when it ends normally) it writes the requests into the cache folder and starts a builder, a
+separate low-priority Python process (`BUILDER`), unless one works there already. A builder holds the
+folder's lock (`flock`, which the kernel drops however it ends), so one works at a time (another ends at
+once), and builds every request in the folder before it ends. A failed build leaves a `.failed` file
+that says why (a builder that dies while it builds leaves one too); its key is tried again a day later
+(`RETRY_FAILED_S`), or at once if that file is deleted.
 
 A package's name is a digest of what prosky bakes into its code: the torch version, the source of every
 prosky module (as this process imported it), the CPU (its code is compiled for this one's instruction
@@ -23,10 +24,12 @@ steps per call and per iteration, and prosky's inductor options (not inductor se
 globally, nor the C++ compiler: the builder runs with torch's defaults). AOTInductor checks nothing of
 its inputs, so a runner hands a package only contiguous tensors of the shapes and dtypes it was built for
 (else torch.compile runs that episode). The cache folder is `$PROSKY_EPISODE_CACHE` (`0` turns the cache
-off), else `$XDG_CACHE_HOME/prosky/episodes`, else `~/.cache/prosky/episodes`; a folder that cannot be
-made or written turns it off. It grows by about 1.9 MB a package (every change to prosky's source makes
-new names), and may be emptied at any time. Packages are written to a temporary name and renamed, so a
-reader sees a whole one or none; a file that is not one (no zip archive) is removed.
+off), else `$XDG_CACHE_HOME/prosky/episodes`, else `~/.cache/prosky/episodes`; packages go to its
+subfolder for this torch, prosky source and CPU (`SETUP`), so setups that share it keep apart; a folder
+that cannot be made or written turns the cache off. It grows by about 1.9 MB a package (every change to
+prosky's source makes a new subfolder), and may be emptied at any time. Packages are written to a
+temporary name and renamed, so a reader sees a whole one or none; a file that is no zip archive is
+removed (built again at the next exit), a package this process fails to load too, with a `.failed` file.
 """
 
 from __future__ import annotations
@@ -81,8 +84,9 @@ def supported() -> bool:
 
 
 def cache_dir() -> Path | None:
-    """The cache folder (absolute), created if missing; None where the cache is off or the folder cannot
-    be made or written."""
+    """This setup's cache folder (absolute), created if missing: `SETUP`'s subfolder of the cache's
+    folder, so that checkouts, torch installs or machines sharing one never take up each other's
+    requests. None where the cache is off or the folder cannot be made or written."""
     value = os.environ.get(ENV_VAR)
     if value == "0" or not supported():
         return None
@@ -92,7 +96,7 @@ def cache_dir() -> Path | None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         folder = Path(base) / "prosky" / "episodes"
     try:
-        folder = folder.resolve()
+        folder = folder.resolve() / SETUP
         folder.mkdir(parents=True, exist_ok=True)
     except (OSError, RuntimeError):
         return None
@@ -123,6 +127,8 @@ def _machine_digest() -> str:
 
 CODE_DIGEST = _code_digest()
 MACHINE_DIGEST = _machine_digest()
+#: The subfolder of this torch, this prosky source and this CPU (every key holds the three too).
+SETUP = hashlib.sha256(f"{torch.__version__} {CODE_DIGEST} {MACHINE_DIGEST}".encode()).hexdigest()[:16]
 
 
 @dataclasses.dataclass
@@ -198,19 +204,30 @@ def build(request: BuildRequest, path: Path) -> Path:
 
 
 def load(path: Path):
-    """The package's loader (`run(list of tensors) -> list of tensors`), or None if it cannot be loaded.
-    A file that is not a package (no zip archive: cut short, say) is removed, so that a builder makes
-    it again; a package this process cannot load (its temporary folder unwritable, another torch's
-    loader) is left as it is, and this process uses torch.compile."""
+    """The package's loader (`run(list of tensors) -> list of tensors`), or None if it cannot be loaded;
+    then the file is removed, so that a builder makes it again: at the next exit where it is not a zip
+    archive (cut short, say), else (a package this process cannot load: its temporary folder unwritable,
+    another torch's loader) after `RETRY_FAILED_S`, since a `KEY.failed` file records the error."""
     try:
         return torch._C._aoti.AOTIModelPackageLoader(str(path), "model", False, 1, -1)
     except Exception:
         try:
-            if not zipfile.is_zipfile(path):
-                path.unlink(missing_ok=True)
+            if zipfile.is_zipfile(path):
+                _record_failure(path.parent, path.stem, f"loading {path.name}: {traceback.format_exc()}")
+            path.unlink(missing_ok=True)
         except OSError:
             pass
         return None
+
+
+def _record_failure(folder: Path, key: str, text: str) -> None:
+    """Write `KEY.failed` (whole, or not at all: a temporary name, renamed)."""
+    tmp = folder / f".{key}.failed.{os.getpid()}"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, folder / f"{key}.failed")
+    except OSError:
+        tmp.unlink(missing_ok=True)
 
 
 def _failed_recently(folder: Path, key: str) -> bool:
@@ -223,21 +240,33 @@ def _failed_recently(folder: Path, key: str) -> bool:
 
 #: Builds asked for by this process: (folder, key) -> request, handed to a builder when it exits.
 _pending: dict[tuple[Path, str], BuildRequest] = {}
+#: The process whose exit hooks are registered (a forked child registers its own).
+_hooked_pid: int | None = None
 #: The most builds one process asks for (the first ones): a process that makes new layouts or scenarios
 #: all the time would otherwise leave a builder minutes of packages that nothing may load again.
 MAX_PENDING = 4
 
 
+def _forget_parents_requests() -> None:
+    """In a forked child: the parent's requests are the parent's to hand over."""
+    _pending.clear()
+
+
+os.register_at_fork(after_in_child=_forget_parents_requests)
+
+
 def request_build(request: BuildRequest, folder: Path, key: str) -> bool:
     """Ask for `key`'s package to be built when this process exits (a multiprocessing child too, when it
-    ends), unless it exists, its build failed within `RETRY_FAILED_S`, or `MAX_PENDING` builds are
-    asked for already; True if asked. At exit nothing of this process runs any more, so the
+    ends normally), unless it exists, its build failed within `RETRY_FAILED_S`, or `MAX_PENDING`
+    builds are asked for already; True if asked. At exit nothing of this process runs any more, so the
     builder never slows its episodes (one beside the quick start's run, on this 2-core VM: 30.9 s
     against 26.6 s without it, ad hoc); the episodes of a process started while it builds share the
     CPU with it."""
+    global _hooked_pid
     if (folder / f"{key}{SUFFIX}").exists() or _failed_recently(folder, key) or len(_pending) >= MAX_PENDING:
         return False
-    if not _pending:
+    if _hooked_pid != os.getpid():
+        _hooked_pid = os.getpid()
         atexit.register(start_pending)
         if multiprocessing.parent_process() is not None:  # a multiprocessing child skips atexit
             multiprocessing.util.Finalize(None, start_pending, exitpriority=0)
@@ -278,8 +307,11 @@ def start_pending() -> list[Path]:
             if fd is None:
                 continue  # a builder works there: it reads the folder's requests again before it ends
             os.close(fd)  # free for the builder (a second one started meanwhile waits for the first)
-            with open(folder / "builder.log", "ab") as log:
-                subprocess.Popen([sys.executable, "-c", BUILDER, str(ROOT), str(folder)],
+            log_path = folder / "builder.log"  # appended to, and started afresh past 1 MB
+            mode = "wb" if log_path.exists() and log_path.stat().st_size > 1 << 20 else "ab"
+            safe_path = ["-P"] if sys.version_info >= (3, 11) else []  # no cwd on sys.path
+            with open(log_path, mode) as log:
+                subprocess.Popen([sys.executable, *safe_path, "-c", BUILDER, str(ROOT), str(folder)],
                                  stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
                                  cwd=str(folder))
         except Exception:  # no builder now: the requests wait for the next exit's
@@ -288,12 +320,13 @@ def start_pending() -> list[Path]:
 
 
 def _main(folder: str) -> int:
-    """The builder process (`BUILDER`): hold the folder's lock (waiting for a builder that works there),
-    then build every `KEY.request` in the folder, oldest first, until none is left; the number that
-    failed (each leaves `KEY.failed` saying why)."""
+    """The builder process (`BUILDER`): take the folder's lock (or end at once: the builder that holds it
+    looks at the folder again after it lets go), then build every `KEY.request` in the folder, oldest
+    first, until none is left; the number that failed (each leaves `KEY.failed` saying why)."""
     folder_path = Path(folder)
-    fd = os.open(folder_path / LOCK_NAME, os.O_CREAT | os.O_RDWR, 0o644)
-    fcntl.flock(fd, fcntl.LOCK_EX)  # released by the kernel when this process ends
+    fd = _try_lock(folder_path)  # released by the kernel when this process ends
+    if fd is None:  # a builder works here: it looks at the folder again before it ends
+        return 0
     for leftover in folder_path.glob(f".*.tmp{SUFFIX}"):  # of a builder that died mid-build
         leftover.unlink(missing_ok=True)
     failed, tried = 0, set()
@@ -307,40 +340,46 @@ def _main(folder: str) -> int:
 
         return sorted((p for p in folder_path.glob("*.request") if p.name not in tried), key=age)
 
-    while True:
-        jobs = waiting()
-        if not jobs:
-            os.close(fd)  # free; then look once more, for a request written while the lock was held
-            if not waiting():
-                return failed
-            fd = os.open(folder_path / LOCK_NAME, os.O_CREAT | os.O_RDWR, 0o644)
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            continue
-        tried.add(jobs[0].name)
-        try:
-            failed += _build_job(jobs[0])
-        except Exception:  # even recording the failure failed (a full disk): on to the next
-            failed += 1
+    try:
+        while True:
+            jobs = waiting()
+            if not jobs:
+                os.close(fd)  # free; then look once more, for a request written while the lock was held
+                fd = None
+                if not waiting():
+                    return failed
+                fd = _try_lock(folder_path)
+                if fd is None:  # another builder took the lock meanwhile: those requests are its
+                    return failed
+                continue
+            tried.add(jobs[0].name)
+            try:
+                failed += _build_job(jobs[0])
+            except Exception:  # even recording the failure failed (a full disk): on to the next
+                failed += 1
+    finally:
+        if fd is not None:
+            os.close(fd)
 
 
 def _build_job(job_path: Path) -> int:
-    """One job of `_main`: 0 if its package was built, else 1 (and `KEY.failed` says why)."""
+    """One job of `_main`: 0 if its package was built (or was not to be: built already, failed within
+    `RETRY_FAILED_S`, another setup's), else 1, and `KEY.failed` says why."""
     folder, key = job_path.parent, job_path.name.removesuffix(".request")
     try:
         request: BuildRequest = torch.load(job_path, weights_only=False)["request"]  # our own file
         job_path.unlink(missing_ok=True)
-        if request.key() != key:  # this builder imports other code than its parent ran
-            raise RuntimeError("the request's key does not match this process's code")
-        if not (folder / f"{key}{SUFFIX}").exists():
-            build(request, folder / f"{key}{SUFFIX}")
+        if (folder / f"{key}{SUFFIX}").exists() or _failed_recently(folder, key):
+            return 0
+        if request.key() != key:  # not this setup's (a hand-moved file): no record, no build
+            return 0
+        # a builder that dies while it builds (memory, a compiler's crash) leaves this behind, so that
+        # the key waits `RETRY_FAILED_S` like any failure instead of a build at every exit
+        _record_failure(folder, key, f"the builder (pid {os.getpid()}) ended while it built this package\n")
+        build(request, folder / f"{key}{SUFFIX}")
         (folder / f"{key}.failed").unlink(missing_ok=True)
         return 0
     except Exception:
         job_path.unlink(missing_ok=True)
-        tmp = folder / f".{key}.failed.{os.getpid()}"
-        try:
-            tmp.write_text(traceback.format_exc())
-            os.replace(tmp, folder / f"{key}.failed")
-        except OSError:
-            tmp.unlink(missing_ok=True)
+        _record_failure(folder, key, traceback.format_exc())
         return 1

@@ -13,6 +13,9 @@ from . import episode_cache
 #: Graphs dynamo may compile for the fused rollout in one process (its default is 8).
 RECOMPILE_LIMIT = 256
 
+#: Package loaders a forked process inherited from its parent (`EpisodeRunner.release`).
+_INHERITED: list = []
+
 #: Inductor options that older torch versions lack (the FX graph cache's, for the while_loop).
 OPTIONAL_OPTIONS = ("unsafe_marked_cacheable_functions",)
 #: Inductor options that do not apply to an AOTInductor package (always C++; the FX graph cache's).
@@ -56,7 +59,7 @@ class EpisodeRunner:
                                   and chunk == env.scenario.num_steps)
         self._fused = None
         self._fused_key = None
-        self._package = None  # (memo key, pid, loader or None)
+        self._package = None  # (memo key, pid, loader or None, the inputs' signature it takes or None)
         self.package_path = None  # the package this runner ran from, if any
         self.last_run = None  # how the last episode ran: "package", "torch.compile" or "eager"
 
@@ -147,7 +150,10 @@ class EpisodeRunner:
 
     def release(self) -> None:
         """Let go of the loaded package (its loader's temporary folder goes with it); a forked worker
-        does so before it ends, since its exit skips destructors."""
+        does so before it ends, since its exit skips destructors. A loader inherited from the parent
+        process is kept instead (in `_INHERITED`): destroying it would remove the parent's folder."""
+        if self._package is not None and self._package[1] != os.getpid():
+            _INHERITED.append(self._package[2])
         self._package, self.package_path = None, None
 
     def build_request(self, params: PopulationParams, spec: PopulationSpec) -> episode_cache.BuildRequest:
