@@ -34,6 +34,7 @@ import torch
 from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
 from prosky.train import episode_cache
+from prosky.train.episode_runner import start_episode
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import neat_config_for
 
@@ -67,11 +68,9 @@ print(json.dumps({"import_torch_s": t1 - t0, "import_and_load_s": t2 - t1, "firs
 
 
 def episode_inputs(env: UavNomaEnv, params) -> list[torch.Tensor]:
-    """A fresh episode's carried tensors (as `EpisodeRunner.run` starts them) and the genomes' tensors."""
-    obs, _ = env.reset()
-    zeros = torch.zeros(env.num_envs, dtype=env.dtype)
-    _, state, alpha = env.functional()
-    return [state, alpha, obs, zeros, zeros.clone(), *params]
+    """A fresh episode's carried tensors (`start_episode`, as `EpisodeRunner.run` starts them) and the
+    genomes' tensors."""
+    return [*start_episode(env)[1], *params]
 
 
 def fitness_of(out, T: int) -> torch.Tensor:

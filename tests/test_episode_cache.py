@@ -350,7 +350,7 @@ def test_a_forked_child_keeps_the_loader_it_inherited(tmp_path):
             marker.write_text(str(os.getpid()))
 
     runner = episode_runner.EpisodeRunner(UavNomaEnv(SCN, num_envs=2), 1, True, SCN.num_steps, 1, True, {})
-    runner._package = ("memo", os.getpid(), Loader(), None)
+    runner._package = episode_runner._Loaded("memo", os.getpid(), Loader(), None)
     pid = os.fork()
     if pid == 0:
         runner.release()

@@ -180,16 +180,14 @@ def build(request: BuildRequest, path: Path) -> Path:
     """Export the request's episode and compile it into an AOTInductor package at `path` (written to a
     temporary name in the same folder, then renamed)."""
     from ..sim import UavNomaEnv
-    from .episode_runner import EpisodeRunner
+    from .episode_runner import EpisodeRunner, start_episode
 
     torch.set_num_threads(request.threads)
     env = UavNomaEnv(request.scenario, num_envs=request.num_envs, dtype=request.dtype, users=request.users)
-    obs, _ = env.reset()
     runner = EpisodeRunner(env, request.envs_per_genome, True, request.chunk, request.unroll, True,
                            request.options)
-    step, state, alpha = env.functional()
-    zeros = torch.zeros(env.num_envs, dtype=env.dtype)
-    example = (state, alpha, obs, zeros, zeros.clone(), *request.params)
+    step, carry = start_episode(env)
+    example = (*carry, *request.params)
     with torch.no_grad():
         exported = torch.export.export(_Rollout(runner.rollout_fn(step, request.spec)), example, strict=False)
     from torch._inductor import aoti_compile_and_package  # the builder's: a loading process needs none

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import NamedTuple
 
 import torch
 
@@ -20,6 +21,24 @@ _INHERITED: list = []
 OPTIONAL_OPTIONS = ("unsafe_marked_cacheable_functions",)
 #: Inductor options that do not apply to an AOTInductor package (always C++; the FX graph cache's).
 NOT_FOR_PACKAGES = ("cpp_wrapper", *OPTIONAL_OPTIONS)
+
+
+def start_episode(env: UavNomaEnv) -> tuple:
+    """(step, carry) of a fresh compiled episode of `env` (LoS always): its pure step and the carried
+    tensors [state, alpha, obs, total_r, total_se] that a rollout, or a package of it, starts from."""
+    obs, _ = env.reset()
+    step, state, alpha = env.functional()
+    zeros = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
+    return step, [state, alpha, obs, zeros, zeros.clone()]
+
+
+class _Loaded(NamedTuple):
+    """A runner's package lookup, kept per spec, layouts and shapes in one process."""
+
+    memo: tuple
+    pid: int
+    loader: object  # None: no package (torch.compile runs)
+    signature: tuple | None  # the inputs it takes (`_signature`)
 
 
 def _signature(tensors) -> tuple:
@@ -59,7 +78,7 @@ class EpisodeRunner:
                                   and chunk == env.scenario.num_steps)
         self._fused = None
         self._fused_key = None
-        self._package = None  # (memo key, pid, loader or None, the inputs' signature it takes or None)
+        self._package: _Loaded | None = None
         self.package_path = None  # the package this runner ran from, if any
         self.last_run = None  # how the last episode ran: "package", "torch.compile" or "eager"
 
@@ -67,24 +86,24 @@ class EpisodeRunner:
     def run(self, params: PopulationParams, spec: PopulationSpec) -> tuple[torch.Tensor, torch.Tensor]:
         """(fitness [G], mean summed SE per step [G]) of the G genomes `params` holds."""
         env, e, T = self.env, self.e, self.env.scenario.num_steps
-        obs, _ = env.reset()
-        total_r = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
-        total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
         if self.compile:
-            step, state, alpha = env.functional()
-            inputs = [state, alpha, obs, total_r, total_se, *params]
+            step, carry = start_episode(env)
+            inputs = [*carry, *params]
             package = self._cached_episode(inputs, spec) if self.episode_cache else None
             # the package checks nothing of its inputs: it reads them as the contiguous tensors of the
             # shapes and dtypes it was built for (memo'd with it), or torch.compile runs this episode
-            if package is not None and self._package[3] == _signature(inputs):
-                state, alpha, obs, total_r, total_se = package.run(inputs)
-                self.last_run = "package"
-                return (total_r / T).view(-1, e).mean(1), (total_se / T).view(-1, e).mean(1)
-            fused = self._fused_rollout(step, spec)
-            for _ in range(T // self.chunk):
-                state, alpha, obs, total_r, total_se = fused(state, alpha, obs, total_r, total_se, params)
-            self.last_run = "torch.compile"
+            if package is not None and self._package.signature == _signature(inputs):
+                carry, self.last_run = package.run(inputs), "package"
+            else:
+                fused = self._fused_rollout(step, spec)
+                for _ in range(T // self.chunk):
+                    carry = fused(*carry, params)
+                self.last_run = "torch.compile"
+            total_r, total_se = carry[3], carry[4]
         else:
+            obs, _ = env.reset()
+            total_r = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
+            total_se = torch.zeros(env.num_envs, dtype=env.dtype, device=env.device)
             for _ in range(T):
                 scores = population_forward(obs, params, spec)  # [G, E, n_out]
                 obs, r, _, _, info = env.step(scores.argmax(-1).view(-1))
@@ -128,8 +147,8 @@ class EpisodeRunner:
         env = self.env
         params = PopulationParams(*inputs[5:])
         memo = (spec, id(env.users), id(env.clusters), tuple(tuple(t.shape) for t in params))
-        if self._package is not None and self._package[:2] == (memo, os.getpid()):
-            return self._package[2]
+        if self._package is not None and (self._package.memo, self._package.pid) == (memo, os.getpid()):
+            return self._package.loader
         self.release()
         loader, signature = None, None
         folder = episode_cache.cache_dir()
@@ -145,15 +164,15 @@ class EpisodeRunner:
                 self.package_path = path
                 # what the builder traced: this env's fresh carried tensors and the contiguous params
                 signature = tuple((tuple(t.shape), t.dtype, True) for t in (*inputs[:5], *request.params))
-        self._package = (memo, os.getpid(), loader, signature)
+        self._package = _Loaded(memo, os.getpid(), loader, signature)
         return loader
 
     def release(self) -> None:
         """Let go of the loaded package (its loader's temporary folder goes with it); a forked worker
         does so before it ends, since its exit skips destructors. A loader inherited from the parent
         process is kept instead (in `_INHERITED`): destroying it would remove the parent's folder."""
-        if self._package is not None and self._package[1] != os.getpid():
-            _INHERITED.append(self._package[2])
+        if self._package is not None and self._package.pid != os.getpid():
+            _INHERITED.append(self._package.loader)
         self._package, self.package_path = None, None
 
     def build_request(self, params: PopulationParams, spec: PopulationSpec) -> episode_cache.BuildRequest:
