@@ -4,8 +4,9 @@ A compiled CPU episode (`EpisodeRunner`: one `torch.while_loop`, its loop in C++
 some 5-6 s before its first generation even when inductor's cache holds it: importing dynamo and
 inductor, dynamo's trace and the cache lookup. The same rollout exported with `torch.export` and compiled
 by AOTInductor loads in a few milliseconds through torch's C++ package loader, imports neither, and runs
-the episode about 6% faster (`python benchmarks/bench_aoti.py`: 7.98 against 8.53 ms at pop 50, this
-module's import and the load 7.9 ms, the outputs bit for bit the same). Building a package takes longer
+the episode 1-7% faster (`python benchmarks/bench_aoti.py`, medians at pop 50: 7.98 against 8.53 ms
+at 1d65462, 7.29 against 7.53 at 0f75939; this module's import and the load 8-12 ms; the outputs bit for bit
+the same). Building a package takes longer
 than torch.compile (14.3 s here, after torch.compile had filled inductor's cache), so a process never
 waits for one: where no package exists it compiles with torch.compile as before and asks for the
 package (`request_build`; at most `MAX_PENDING` a process), and when it exits (a multiprocessing child
