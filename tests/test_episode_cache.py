@@ -192,6 +192,14 @@ def test_inputs_the_package_was_not_built_for_go_through_torch_compile(cache, mo
     again, _ = ev.runner.run(strided, net.spec)
     assert ev.runner.last_run == "torch.compile"
     torch.testing.assert_close(again, fitness, rtol=0, atol=0)
+    # the same values in another dtype (the activation ids, which this config's forward never reads)
+    typed = block._replace(activation=block.activation.to(torch.int32))
+    assert torch.equal(typed.activation, block.activation)
+    again, _ = ev.runner.run(typed, net.spec)
+    assert ev.runner.last_run == "torch.compile"
+    torch.testing.assert_close(again, fitness, rtol=0, atol=0)
+    ev.runner.run(block, net.spec)
+    assert ev.runner.last_run == "package"  # and the package again for its own inputs
     torch.testing.assert_close(fitness, compiled[:BLOCK], rtol=0, atol=0)
 
 
@@ -258,6 +266,10 @@ def test_a_builder_builds_every_request_in_its_folder(tmp_path, monkeypatch):
         torch.save({"request": r}, tmp_path / f"{r.key()}.request")
     (tmp_path / f".{request.key()}.1234.tmp{episode_cache.SUFFIX}").write_bytes(b"a dead builder's")
     (tmp_path / f"{other.key()}{episode_cache.SUFFIX}").write_bytes(b"built meanwhile")
+    unused = tmp_path / f"{'e' * 32}{episode_cache.SUFFIX}"  # pruned first
+    unused.write_bytes(b"a package no process loaded for long")
+    old = time.time() - episode_cache.MAX_UNUSED_S - 60
+    os.utime(unused, (old, old))
     assert episode_cache._main(str(tmp_path)) == 0
     assert built == [f"{request.key()}{episode_cache.SUFFIX}"]  # the other one's package exists already
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
@@ -392,3 +404,98 @@ def test_a_second_builder_ends_at_once_and_another_setups_request_is_skipped(tmp
     job.rename(moved)
     assert episode_cache._main(str(tmp_path)) == 0
     assert not moved.exists() and not list(tmp_path.glob("*.failed"))  # dropped, nothing recorded
+
+
+def _setup_folder(root, name: str, age_s: float, now: float, extra: str | None = None):
+    """A setup subfolder `name` of `root` as this module leaves one (lock, log, a package, a request),
+    every file and the folder last touched `age_s` before `now`; `extra` names a file of someone else's."""
+    folder = root / name
+    folder.mkdir()
+    files = [episode_cache.LOCK_NAME, episode_cache.LOG_NAME, f"{'a' * 32}{episode_cache.SUFFIX}",
+             f"{'b' * 32}.request", f".{'c' * 32}.4321.tmp{episode_cache.SUFFIX}", f"{'d' * 32}.failed"]
+    for f in files + ([extra] if extra else []):
+        (folder / f).write_bytes(b"x")
+        os.utime(folder / f, (now - age_s, now - age_s))
+    os.utime(folder, (now - age_s, now - age_s))
+    return folder
+
+
+def test_a_builder_prunes_what_no_process_used_for_long(tmp_path):
+    """Its own folder loses the packages and failure records unused for MAX_UNUSED_S; beside it, other
+    setups' subfolders go when unused for as long, or past the KEEP_SETUPS most recent once idle for
+    MIN_IDLE_S; a folder in use, one a builder works in, and anything not of this module stay."""
+    now, day = time.time(), 24 * 3600.0
+    assert episode_cache.MAX_UNUSED_S == 30 * day and episode_cache.MIN_IDLE_S == day
+    assert episode_cache.KEEP_SETUPS == 3
+    mine = _setup_folder(tmp_path, "0" * 16, 0, now)
+    stale, fresh = mine / f"{'e' * 32}{episode_cache.SUFFIX}", mine / f"{'a' * 32}{episode_cache.SUFFIX}"
+    stale.write_bytes(b"x")
+    os.utime(stale, (now - 31 * day, now - 31 * day))
+    os.utime(mine / f"{'d' * 32}.failed", (now - 31 * day, now - 31 * day))
+    ages = {"1" * 16: 0.5, "2" * 16: 2, "3" * 16: 3, "4" * 16: 4, "5" * 16: 5, "6" * 16: 0.2}
+    for name, days in ages.items():
+        _setup_folder(tmp_path, name, days * day, now)
+    old_busy = _setup_folder(tmp_path, "7" * 16, 40 * day, now)  # a builder holds its lock
+    old_shared = _setup_folder(tmp_path, "8" * 16, 40 * day, now, extra="notes.txt")  # someone's file
+    not_ours = tmp_path / ("9" * 16)  # no builder lock: not a setup's subfolder
+    not_ours.mkdir()
+    (not_ours / f"{'a' * 32}{episode_cache.SUFFIX}").write_bytes(b"x")
+    os.utime(not_ours, (now - 90 * day, now - 90 * day))
+    held = episode_cache._try_lock(old_busy)
+    try:
+        removed = episode_cache.prune(mine, now)
+    finally:
+        os.close(held)
+    # the 3 most recent other setups stay (0.2, 0.5 and 2 days idle); 4 and 5 days idle, past them, go;
+    # 3 days idle is the fourth most recent: it goes too; of the one holding someone's file only ours go
+    assert sorted(p.name for p in removed) == sorted(
+        [stale.name, f"{'d' * 32}.failed", "3" * 16, "4" * 16, "5" * 16])
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted(["0" * 16, "1" * 16, "2" * 16, "6" * 16, "7" * 16, "8" * 16, "9" * 16])
+    assert [p.name for p in old_shared.iterdir()] == ["notes.txt"]  # only ours went
+    assert fresh.exists() and (mine / episode_cache.LOCK_NAME).exists()
+    assert len(list(old_busy.iterdir())) == 6 and len(list(not_ours.iterdir())) == 1
+
+
+def test_a_load_marks_its_package_used(cache):
+    _, package, _, _ = cache
+    old = time.time() - 10 * 24 * 3600
+    os.utime(package, (old, old))
+    loader = episode_cache.load(package)
+    assert loader is not None and time.time() - package.stat().st_mtime < 60
+
+
+def test_a_builder_looks_again_after_it_lets_go(tmp_path, monkeypatch):
+    """A request written just as the builder lets go of the lock is built by it, unless another builder
+    took the lock meanwhile (then that one has it)."""
+    request = _request()
+    later = dataclasses.replace(request, threads=request.threads + 1)
+    built, real_close, held, state = [], os.close, [], {}
+
+    def fake_build(request, path):
+        built.append(path.stem)
+        path.write_bytes(b"package")
+
+    def close_then_write(fd):  # the builder lets go of its lock; a process writes a request just then
+        real_close(fd)
+        if built and not state["written"]:
+            state["written"] = True
+            torch.save({"request": later}, tmp_path / f"{later.key()}.request")
+            if state["taken"]:  # and its own builder takes the lock
+                held.append(episode_cache._try_lock(tmp_path))
+
+    monkeypatch.setattr(episode_cache, "build", fake_build)
+    monkeypatch.setattr(episode_cache.os, "close", close_then_write)
+    for taken in (False, True):
+        state.update(written=False, taken=taken)
+        built.clear()
+        for f in tmp_path.glob(f"*{episode_cache.SUFFIX}"):
+            f.unlink()
+        torch.save({"request": request}, tmp_path / f"{request.key()}.request")
+        assert episode_cache._main(str(tmp_path)) == 0
+        if not taken:
+            assert built == [request.key(), later.key()] and not list(tmp_path.glob("*.request"))
+        else:  # the other builder's to build
+            assert built == [request.key()] and (tmp_path / f"{later.key()}.request").exists()
+    monkeypatch.undo()
+    os.close(held[0])

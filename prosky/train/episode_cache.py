@@ -28,7 +28,9 @@ its inputs, so a runner hands a package only contiguous tensors of the shapes an
 off), else `$XDG_CACHE_HOME/prosky/episodes`, else `~/.cache/prosky/episodes`; packages go to its
 subfolder for this torch, prosky source and CPU (`SETUP`), so setups that share it keep apart; a folder
 that cannot be made or written turns the cache off. It grows by about 1.9 MB a package (every change to
-prosky's source makes a new subfolder), and may be emptied at any time. Packages are written to a
+prosky's source makes a new subfolder), and may be emptied at any time; each builder prunes it first
+(`prune`): packages unused for 30 days, other setups' subfolders unused for 30 days, and all but the
+3 most recently used of those idle for a day (a load marks its package used). Packages are written to a
 temporary name and renamed, so a reader sees a whole one or none; a file that is no zip archive is
 removed (built again at the next exit), a package this process fails to load too, with a `.failed` file.
 """
@@ -43,6 +45,7 @@ import json
 import multiprocessing.util
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -60,6 +63,21 @@ RETRY_FAILED_S = 24 * 3600
 #: The folder's builder lock: held (flock) by the one builder at work there; the kernel drops it when
 #: the builder ends, however it ends.
 LOCK_NAME = "builder.lock"
+LOG_NAME = "builder.log"
+#: A package that no process loaded (nor a builder built) for this long is removed by the next builder in
+#: its folder; so is another setup's whole subfolder unused for as long.
+MAX_UNUSED_S = 30 * 24 * 3600
+#: Besides its own, a builder keeps this many other setup subfolders of the cache folder, the most
+#: recently used, and removes the rest once no process used them for `MIN_IDLE_S`: a working tree whose
+#: every edit makes a new subfolder leaves a few behind, not one per edit, and no subfolder in use (other
+#: machines' in a shared home, say) is removed.
+KEEP_SETUPS = 3
+MIN_IDLE_S = 24 * 3600
+#: The names of the files this module writes in a setup's subfolder (keys are 32 hex digits, process ids
+#: in the temporary names): pruning removes these and nothing else.
+_OUR_FILE = re.compile(r"(builder\.lock|builder\.log|\.?[0-9a-f]{32}(\.pt2|\.\d+\.tmp\.pt2|\.request(\.\d+)?"
+                       r"|\.failed(\.\d+)?))")
+_SETUP_NAME = re.compile(r"[0-9a-f]{16}")
 ROOT = Path(__file__).resolve().parents[1]  # the prosky package
 #: The builder process: at the lowest priority before it imports anything, then prosky from the parent's
 #: own files (argv[1], the package's folder; not whatever prosky sys.path would find), then `_main`.
@@ -208,7 +226,7 @@ def load(path: Path):
     archive (cut short, say), else (a package this process cannot load: its temporary folder unwritable,
     another torch's loader) after `RETRY_FAILED_S`, since a `KEY.failed` file records the error."""
     try:
-        return torch._C._aoti.AOTIModelPackageLoader(str(path), "model", False, 1, -1)
+        loader = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", False, 1, -1)
     except Exception:
         try:
             if zipfile.is_zipfile(path):
@@ -217,6 +235,11 @@ def load(path: Path):
         except OSError:
             pass
         return None
+    try:
+        os.utime(path)  # used now: a builder prunes the packages unused for `MAX_UNUSED_S`
+    except OSError:
+        pass
+    return loader
 
 
 def _record_failure(folder: Path, key: str, text: str) -> None:
@@ -235,6 +258,68 @@ def _failed_recently(folder: Path, key: str) -> bool:
         return time.time() - (folder / f"{key}.failed").stat().st_mtime < RETRY_FAILED_S
     except OSError:
         return False
+
+
+def _last_use(folder: Path) -> float:
+    """When a process last used a setup's subfolder: the newest of its files' and its own mtimes (a
+    load touches the package it loads)."""
+    times = [folder.stat().st_mtime]
+    for f in folder.iterdir():
+        try:
+            times.append(f.stat().st_mtime)
+        except OSError:  # removed meanwhile
+            pass
+    return max(times)
+
+
+def _remove_setup(folder: Path) -> bool:
+    """Remove another setup's subfolder: this module's files in it, then the folder if nothing else is
+    left; skipped (False) while a builder works there."""
+    fd = _try_lock(folder)
+    if fd is None:
+        return False
+    try:
+        for f in folder.iterdir():
+            if _OUR_FILE.fullmatch(f.name) and (f.is_symlink() or f.is_file()):  # a link: not its target
+                f.unlink(missing_ok=True)
+    finally:
+        os.close(fd)
+    try:
+        folder.rmdir()
+    except OSError:  # something that is not ours is left (or a process of that setup wrote meanwhile)
+        return False
+    return True
+
+
+def prune(folder: Path, now: float | None = None) -> list[Path]:
+    """Keep the cache from growing without bound (run by a builder, holding `folder`'s lock): in
+    `folder`, remove the packages and failure records unused for `MAX_UNUSED_S`; beside it, remove the
+    other setups' subfolders unused for as long, and those past the `KEEP_SETUPS` most recently used
+    that no process used for `MIN_IDLE_S`. Only this module's files go (a subfolder is recognised by its
+    name and its builder lock; a folder holding anything else keeps it). The paths removed."""
+    now = time.time() if now is None else now
+    removed = []
+    for f in [*folder.glob(f"*{SUFFIX}"), *folder.glob("*.failed")]:
+        try:
+            if _OUR_FILE.fullmatch(f.name) and now - f.stat().st_mtime > MAX_UNUSED_S:
+                f.unlink()
+                removed.append(f)
+        except OSError:
+            pass
+    others = []
+    for sibling in folder.parent.iterdir():
+        try:
+            if (sibling != folder and _SETUP_NAME.fullmatch(sibling.name) and sibling.is_dir()
+                    and not sibling.is_symlink() and (sibling / LOCK_NAME).is_file()):
+                others.append((_last_use(sibling), sibling))
+        except OSError:
+            pass
+    others.sort(reverse=True)
+    for rank, (used, sibling) in enumerate(others):
+        idle = now - used
+        if (idle > MAX_UNUSED_S or (rank >= KEEP_SETUPS and idle > MIN_IDLE_S)) and _remove_setup(sibling):
+            removed.append(sibling)
+    return removed
 
 
 #: Builds asked for by this process: (folder, key) -> request, handed to a builder when it exits.
@@ -306,7 +391,7 @@ def start_pending() -> list[Path]:
             if fd is None:
                 continue  # a builder works there: it reads the folder's requests again before it ends
             os.close(fd)  # free for the builder (a second one started meanwhile waits for the first)
-            log_path = folder / "builder.log"  # appended to, and started afresh past 1 MB
+            log_path = folder / LOG_NAME  # appended to, and started afresh past 1 MB
             mode = "wb" if log_path.exists() and log_path.stat().st_size > 1 << 20 else "ab"
             safe_path = ["-P"] if sys.version_info >= (3, 11) else []  # no cwd on sys.path
             with open(log_path, mode) as log:
@@ -328,6 +413,10 @@ def _main(folder: str) -> int:
         return 0
     for leftover in folder_path.glob(f".*.tmp{SUFFIX}"):  # of a builder that died mid-build
         leftover.unlink(missing_ok=True)
+    try:
+        prune(folder_path)
+    except OSError:  # an unreadable folder beside it, say: the builds matter more
+        pass
     failed, tried = 0, set()
 
     def waiting() -> list[Path]:  # the requests not tried yet, oldest first
