@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import time
+import types
 import zipfile
 
 import pytest
@@ -406,55 +407,101 @@ def test_a_second_builder_ends_at_once_and_another_setups_request_is_skipped(tmp
     assert not moved.exists() and not list(tmp_path.glob("*.failed"))  # dropped, nothing recorded
 
 
+_FILES = (episode_cache.LOCK_NAME, episode_cache.LOG_NAME, f"{'a' * 32}{episode_cache.SUFFIX}",
+          f"{'b' * 32}.request", f".{'c' * 32}.4321.tmp{episode_cache.SUFFIX}", f"{'d' * 32}.failed")
+
+
 def _setup_folder(root, name: str, age_s: float, now: float, extra: str | None = None):
-    """A setup subfolder `name` of `root` as this module leaves one (lock, log, a package, a request),
-    every file and the folder last touched `age_s` before `now`; `extra` names a file of someone else's."""
+    """A setup subfolder `name` of `root` as this module leaves one (`_FILES`: lock, log, a package, a
+    request, a build's temporary file, a failure), every file and the folder last touched `age_s` before
+    `now`; `extra` names a file of someone else's."""
     folder = root / name
     folder.mkdir()
-    files = [episode_cache.LOCK_NAME, episode_cache.LOG_NAME, f"{'a' * 32}{episode_cache.SUFFIX}",
-             f"{'b' * 32}.request", f".{'c' * 32}.4321.tmp{episode_cache.SUFFIX}", f"{'d' * 32}.failed"]
-    for f in files + ([extra] if extra else []):
+    for f in _FILES + ((extra,) if extra else ()):
         (folder / f).write_bytes(b"x")
         os.utime(folder / f, (now - age_s, now - age_s))
     os.utime(folder, (now - age_s, now - age_s))
     return folder
 
 
+def _age(path, days: float, now: float) -> None:
+    os.utime(path, (now - days * 24 * 3600, now - days * 24 * 3600))
+
+
 def test_a_builder_prunes_what_no_process_used_for_long(tmp_path):
-    """Its own folder loses the packages and failure records unused for MAX_UNUSED_S; beside it, other
-    setups' subfolders go when unused for as long, or past the KEEP_SETUPS most recent once idle for
-    MIN_IDLE_S; a folder in use, one a builder works in, and anything not of this module stay."""
-    now, day = time.time(), 24 * 3600.0
-    assert episode_cache.MAX_UNUSED_S == 30 * day and episode_cache.MIN_IDLE_S == day
+    """Its own folder loses the packages and failure records unused for MAX_UNUSED_S and dead processes'
+    temporary files; beside it, other setups' subfolders past the KEEP_SETUPS most recently used go once
+    idle for MIN_IDLE_S, as do empty setup-named folders; a folder used since (by its newest file, not
+    its own mtime), one a builder works in, one holding a file not of this module, and one without a
+    builder lock stay as they are."""
+    now = time.time()
+    assert (episode_cache.MAX_UNUSED_S, episode_cache.MIN_IDLE_S) == (30 * 24 * 3600, 24 * 3600)
     assert episode_cache.KEEP_SETUPS == 3
     mine = _setup_folder(tmp_path, "0" * 16, 0, now)
-    stale, fresh = mine / f"{'e' * 32}{episode_cache.SUFFIX}", mine / f"{'a' * 32}{episode_cache.SUFFIX}"
-    stale.write_bytes(b"x")
-    os.utime(stale, (now - 31 * day, now - 31 * day))
-    os.utime(mine / f"{'d' * 32}.failed", (now - 31 * day, now - 31 * day))
-    ages = {"1" * 16: 0.5, "2" * 16: 2, "3" * 16: 3, "4" * 16: 4, "5" * 16: 5, "6" * 16: 0.2}
-    for name, days in ages.items():
-        _setup_folder(tmp_path, name, days * day, now)
-    old_busy = _setup_folder(tmp_path, "7" * 16, 40 * day, now)  # a builder holds its lock
-    old_shared = _setup_folder(tmp_path, "8" * 16, 40 * day, now, extra="notes.txt")  # someone's file
-    not_ours = tmp_path / ("9" * 16)  # no builder lock: not a setup's subfolder
-    not_ours.mkdir()
-    (not_ours / f"{'a' * 32}{episode_cache.SUFFIX}").write_bytes(b"x")
-    os.utime(not_ours, (now - 90 * day, now - 90 * day))
-    held = episode_cache._try_lock(old_busy)
+    stale = {f"{'e' * 32}{episode_cache.SUFFIX}": 31, f"{'d' * 32}.failed": 31, f".{'f' * 32}.request.77": 2}
+    kept = {f"{'a' * 32}{episode_cache.SUFFIX}": 29, f"{'b' * 32}.request": 40, f".{'9' * 32}.failed.78": 0.5}
+    for name, days in {**stale, **kept}.items():
+        (mine / name).write_bytes(b"x")
+        _age(mine / name, days, now)
+    recent = _setup_folder(tmp_path, "1" * 16, 40 * 24 * 3600, now)  # old, but a package of it ran now
+    _age(recent / f"{'a' * 32}{episode_cache.SUFFIX}", 0.05, now)
+    for name, days in {"2" * 16: 0.1, "3" * 16: 0.2, "4" * 16: 0.5, "5" * 16: 2, "6" * 16: 3}.items():
+        _setup_folder(tmp_path, name, days * 24 * 3600, now)
+    busy = _setup_folder(tmp_path, "7" * 16, 40 * 24 * 3600, now)  # a builder holds its lock
+    shared = _setup_folder(tmp_path, "8" * 16, 40 * 24 * 3600, now, extra="notes.txt")  # someone's file
+    no_lock = tmp_path / ("9" * 16)  # no builder lock: not a setup's subfolder
+    no_lock.mkdir()
+    (no_lock / f"{'a' * 32}{episode_cache.SUFFIX}").write_bytes(b"x")
+    _age(no_lock, 90, now)
+    empty = tmp_path / ("a" * 16)  # made by a process that never asked for a build
+    empty.mkdir()
+    _age(empty, 2, now)
+    held = episode_cache._try_lock(busy)
     try:
         removed = episode_cache.prune(mine, now)
     finally:
         os.close(held)
-    # the 3 most recent other setups stay (0.2, 0.5 and 2 days idle); 4 and 5 days idle, past them, go;
-    # 3 days idle is the fourth most recent: it goes too; of the one holding someone's file only ours go
-    assert sorted(p.name for p in removed) == sorted(
-        [stale.name, f"{'d' * 32}.failed", "3" * 16, "4" * 16, "5" * 16])
+    # by last use: 1 (0.05 days), 2, 3 the three kept; 4 (0.5 days idle) stays too; 5 and 6 go
+    assert sorted(p.name for p in removed) == sorted([*stale, "5" * 16, "6" * 16, "a" * 16])
     left = sorted(p.name for p in tmp_path.iterdir())
-    assert left == sorted(["0" * 16, "1" * 16, "2" * 16, "6" * 16, "7" * 16, "8" * 16, "9" * 16])
-    assert [p.name for p in old_shared.iterdir()] == ["notes.txt"]  # only ours went
-    assert fresh.exists() and (mine / episode_cache.LOCK_NAME).exists()
-    assert len(list(old_busy.iterdir())) == 6 and len(list(not_ours.iterdir())) == 1
+    assert left == sorted(["0" * 16, "1" * 16, "2" * 16, "3" * 16, "4" * 16, "7" * 16, "8" * 16, "9" * 16])
+    assert sorted(p.name for p in mine.iterdir()) == sorted((set(kept) | set(_FILES)) - set(stale))
+    assert len(list(busy.iterdir())) == len(_FILES) and len(list(shared.iterdir())) == len(_FILES) + 1
+    assert len(list(no_lock.iterdir())) == 1
+
+
+def test_a_setup_unused_for_a_month_goes_even_among_the_most_recent(tmp_path):
+    now = time.time()
+    mine = _setup_folder(tmp_path, "0" * 16, 0, now)
+    _setup_folder(tmp_path, "1" * 16, 31 * 24 * 3600, now)
+    _setup_folder(tmp_path, "2" * 16, 10 * 24 * 3600, now)
+    assert episode_cache.prune(mine, now) == [tmp_path / ("1" * 16)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["0" * 16, "2" * 16]
+
+
+def test_a_setup_used_after_it_was_judged_idle_stays(tmp_path):
+    """`_remove_setup` reads the last use again once it holds the folder's lock."""
+    now = time.time()
+    folder = _setup_folder(tmp_path, "1" * 16, 40 * 24 * 3600, now)
+    judged = episode_cache._last_use(folder)
+    os.utime(folder / f"{'a' * 32}{episode_cache.SUFFIX}")  # a process ran a package meanwhile
+    assert episode_cache._remove_setup(folder, judged) is False
+    assert len(list(folder.iterdir())) == len(_FILES)
+    assert episode_cache._remove_setup(folder, episode_cache._last_use(folder)) is True
+    assert not list(tmp_path.iterdir())  # nor its hidden name left behind
+
+
+def test_a_package_in_use_is_marked_every_so_often(tmp_path, monkeypatch):
+    package = tmp_path / f"{'a' * 32}{episode_cache.SUFFIX}"
+    package.write_bytes(b"x")
+    clock = [1000.0]
+    monkeypatch.setattr(episode_cache.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(episode_cache, "_marked", {})
+    for step, marked in ((0, True), (episode_cache.MARK_EVERY_S - 1, False), (2, True)):
+        clock[0] += step
+        _age(package, 5, time.time())
+        episode_cache.mark_used(package)
+        assert (time.time() - package.stat().st_mtime < 60) is marked
 
 
 def test_a_load_marks_its_package_used(cache):
@@ -485,7 +532,9 @@ def test_a_builder_looks_again_after_it_lets_go(tmp_path, monkeypatch):
                 held.append(episode_cache._try_lock(tmp_path))
 
     monkeypatch.setattr(episode_cache, "build", fake_build)
-    monkeypatch.setattr(episode_cache.os, "close", close_then_write)
+    stand_in = types.SimpleNamespace(**{k: getattr(os, k) for k in dir(os) if not k.startswith("__")})
+    stand_in.close = close_then_write  # the module's os only: nothing else's closes change
+    monkeypatch.setattr(episode_cache, "os", stand_in)
     for taken in (False, True):
         state.update(written=False, taken=taken)
         built.clear()

@@ -30,7 +30,8 @@ subfolder for this torch, prosky source and CPU (`SETUP`), so setups that share 
 that cannot be made or written turns the cache off. It grows by about 1.9 MB a package (every change to
 prosky's source makes a new subfolder), and may be emptied at any time; each builder prunes it first
 (`prune`): packages unused for 30 days, other setups' subfolders unused for 30 days, and all but the
-3 most recently used of those idle for a day (a load marks its package used). Packages are written to a
+3 most recently used of those idle for a day, where they hold nothing but the cache's own files (a
+process marks the packages it runs as used when it loads them and hourly after). Packages are written to a
 temporary name and renamed, so a reader sees a whole one or none; a file that is no zip archive is
 removed (built again at the next exit), a package this process fails to load too, with a `.failed` file.
 """
@@ -69,14 +70,15 @@ LOG_NAME = "builder.log"
 MAX_UNUSED_S = 30 * 24 * 3600
 #: Besides its own, a builder keeps this many other setup subfolders of the cache folder, the most
 #: recently used, and removes the rest once no process used them for `MIN_IDLE_S`: a working tree whose
-#: every edit makes a new subfolder leaves a few behind, not one per edit, and no subfolder in use (other
-#: machines' in a shared home, say) is removed.
+#: every edit makes a new subfolder leaves a few behind, not one per edit, and no subfolder used within
+#: `MIN_IDLE_S` is removed (a process marks the package it runs every `MARK_EVERY_S`; other machines
+#: sharing the folder over NFS are kept out of a folder's builds only where its locks work).
 KEEP_SETUPS = 3
 MIN_IDLE_S = 24 * 3600
 #: The names of the files this module writes in a setup's subfolder (keys are 32 hex digits, process ids
 #: in the temporary names): pruning removes these and nothing else.
-_OUR_FILE = re.compile(r"(builder\.lock|builder\.log|\.?[0-9a-f]{32}(\.pt2|\.\d+\.tmp\.pt2|\.request(\.\d+)?"
-                       r"|\.failed(\.\d+)?))")
+_OUR_FILE = re.compile(r"builder\.lock|builder\.log|\.?[0-9a-f]{32}"
+                       r"(\.pt2|\.[0-9]+\.tmp\.pt2|\.request(\.[0-9]+)?|\.failed(\.[0-9]+)?)")
 _SETUP_NAME = re.compile(r"[0-9a-f]{16}")
 ROOT = Path(__file__).resolve().parents[1]  # the prosky package
 #: The builder process: at the lowest priority before it imports anything, then prosky from the parent's
@@ -235,10 +237,8 @@ def load(path: Path):
         except OSError:
             pass
         return None
-    try:
-        os.utime(path)  # used now: a builder prunes the packages unused for `MAX_UNUSED_S`
-    except OSError:
-        pass
+    _marked.pop(path, None)
+    mark_used(path)  # used now: a builder prunes the packages unused for `MAX_UNUSED_S`
     return loader
 
 
@@ -260,66 +260,115 @@ def _failed_recently(folder: Path, key: str) -> bool:
         return False
 
 
-def _last_use(folder: Path) -> float:
-    """When a process last used a setup's subfolder: the newest of its files' and its own mtimes (a
-    load touches the package it loads)."""
-    times = [folder.stat().st_mtime]
-    for f in folder.iterdir():
-        try:
-            times.append(f.stat().st_mtime)
-        except OSError:  # removed meanwhile
-            pass
+def _last_use(folder: Path | int) -> float:
+    """When a process last used a setup's subfolder (a path, or an open descriptor of it): the newest of
+    its own and its entries' mtimes (a process touches the packages it runs: `mark_used`); links are not
+    followed."""
+    times = [os.stat(folder).st_mtime]
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            try:
+                times.append(entry.stat(follow_symlinks=False).st_mtime)
+            except OSError:  # removed meanwhile
+                pass
     return max(times)
 
 
-def _remove_setup(folder: Path) -> bool:
-    """Remove another setup's subfolder: this module's files in it, then the folder if nothing else is
-    left; skipped (False) while a builder works there."""
-    fd = _try_lock(folder)
-    if fd is None:
-        return False
+def _remove_setup(folder: Path, used: float) -> bool:
+    """Remove another setup's subfolder, judged unused since `used`, if it holds only this module's
+    files and no builder works there; True if removed.
+
+    The folder is opened without following a link, its lock taken and its last use read again; it is
+    renamed to a hidden name, then emptied through its descriptor: from the rename on, no process of its
+    setup finds it (one that comes makes a fresh folder), and a link swapped in is never followed."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    lock = parent = None
     try:
-        for f in folder.iterdir():
-            if _OUR_FILE.fullmatch(f.name) and (f.is_symlink() or f.is_file()):  # a link: not its target
-                f.unlink(missing_ok=True)
+        try:
+            lock = os.open(LOCK_NAME, os.O_RDWR | os.O_NOFOLLOW, dir_fd=fd)
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # no lock file any more, or a builder works there
+            return False
+        if not all(_OUR_FILE.fullmatch(n) for n in os.listdir(fd)) or _last_use(fd) > used:
+            return False  # something of someone else's, or used since it was judged
+        parent = os.open(folder.parent, os.O_RDONLY | os.O_DIRECTORY)
+        hidden = f".{folder.name}.removing.{os.getpid()}"
+        os.rename(folder.name, hidden, src_dir_fd=parent, dst_dir_fd=parent)
+        for name in os.listdir(fd):
+            if _OUR_FILE.fullmatch(name):
+                os.unlink(name, dir_fd=fd)  # a link: the link, not its target
+        os.rmdir(hidden, dir_fd=parent)
+        return True
     finally:
-        os.close(fd)
-    try:
-        folder.rmdir()
-    except OSError:  # something that is not ours is left (or a process of that setup wrote meanwhile)
-        return False
-    return True
+        for f in (lock, parent, fd):
+            if f is not None:
+                os.close(f)
 
 
 def prune(folder: Path, now: float | None = None) -> list[Path]:
-    """Keep the cache from growing without bound (run by a builder, holding `folder`'s lock): in
-    `folder`, remove the packages and failure records unused for `MAX_UNUSED_S`; beside it, remove the
-    other setups' subfolders unused for as long, and those past the `KEEP_SETUPS` most recently used
-    that no process used for `MIN_IDLE_S`. Only this module's files go (a subfolder is recognised by its
-    name and its builder lock; a folder holding anything else keeps it). The paths removed."""
+    """Keep the cache from growing without bound (run by a builder, holding `folder`'s lock). In
+    `folder`: remove the packages and failure records unused for `MAX_UNUSED_S`, and temporary files
+    older than `MIN_IDLE_S` (of processes that died writing them). Beside it: remove the other setups'
+    subfolders unused for `MAX_UNUSED_S`, and those past the `KEEP_SETUPS` most recently used that no
+    process used for `MIN_IDLE_S`, where they hold only this module's files (one holding anything else
+    is left as it is; so is one a builder works in), and empty setup-named folders idle for
+    `MIN_IDLE_S`. A subfolder is another setup's by its name and its builder lock. The paths removed."""
     now = time.time() if now is None else now
     removed = []
-    for f in [*folder.glob(f"*{SUFFIX}"), *folder.glob("*.failed")]:
+    for entry in os.scandir(folder):
+        if not _OUR_FILE.fullmatch(entry.name) or entry.name in (LOCK_NAME, LOG_NAME):
+            continue
+        temporary = entry.name.startswith(".")
+        if not (temporary or entry.name.endswith((SUFFIX, ".failed"))):
+            continue  # requests wait for this builder
         try:
-            if _OUR_FILE.fullmatch(f.name) and now - f.stat().st_mtime > MAX_UNUSED_S:
-                f.unlink()
-                removed.append(f)
+            if now - entry.stat(follow_symlinks=False).st_mtime > (MIN_IDLE_S if temporary else MAX_UNUSED_S):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
         except OSError:
             pass
     others = []
     for sibling in folder.parent.iterdir():
         try:
-            if (sibling != folder and _SETUP_NAME.fullmatch(sibling.name) and sibling.is_dir()
-                    and not sibling.is_symlink() and (sibling / LOCK_NAME).is_file()):
+            if sibling == folder or not _SETUP_NAME.fullmatch(sibling.name) or sibling.is_symlink() \
+                    or not sibling.is_dir():
+                continue
+            if (sibling / LOCK_NAME).is_file():
                 others.append((_last_use(sibling), sibling))
+            elif now - sibling.stat().st_mtime > MIN_IDLE_S and not os.listdir(sibling):
+                sibling.rmdir()  # made by a process that never asked for a build
+                removed.append(sibling)
         except OSError:
             pass
     others.sort(reverse=True)
     for rank, (used, sibling) in enumerate(others):
         idle = now - used
-        if (idle > MAX_UNUSED_S or (rank >= KEEP_SETUPS and idle > MIN_IDLE_S)) and _remove_setup(sibling):
-            removed.append(sibling)
+        try:
+            if (idle > MAX_UNUSED_S or (rank >= KEEP_SETUPS and idle > MIN_IDLE_S)) \
+                    and _remove_setup(sibling, used):
+                removed.append(sibling)
+        except OSError:  # another builder removed it meanwhile, or it is not ours to open: on to the next
+            pass
     return removed
+
+
+#: When this process last marked each package it runs as used (`mark_used`; time.monotonic()).
+_marked: dict[Path, float] = {}
+#: How often a process marks a package it keeps running as used.
+MARK_EVERY_S = 3600.0
+
+
+def mark_used(path: Path) -> None:
+    """Touch a package this process runs, at most every `MARK_EVERY_S`: a run that loads it once and
+    trains for days keeps its setup's subfolder from looking idle to another setup's builder."""
+    now = time.monotonic()
+    if now - _marked.get(path, -MARK_EVERY_S) < MARK_EVERY_S:
+        return
+    _marked[path] = now
+    try:
+        os.utime(path)
+    except OSError:  # removed meanwhile, or another user's file: the load's own mark stands
+        pass
 
 
 #: Builds asked for by this process: (folder, key) -> request, handed to a builder when it exits.
@@ -379,6 +428,7 @@ def start_pending() -> list[Path]:
         del _pending[(folder, key)]
         job, tmp = folder / f"{key}.request", folder / f".{key}.request.{os.getpid()}"
         try:
+            folder.mkdir(parents=True, exist_ok=True)  # (pruned as idle while this process ran)
             torch.save({"request": request}, tmp)
             os.replace(tmp, job)
         except Exception:  # a full disk, say: no build, torch.compile stays
@@ -405,8 +455,9 @@ def start_pending() -> list[Path]:
 
 def _main(folder: str) -> int:
     """The builder process (`BUILDER`): take the folder's lock (or end at once: the builder that holds it
-    looks at the folder again after it lets go), then build every `KEY.request` in the folder, oldest
-    first, until none is left; the number that failed (each leaves `KEY.failed` saying why)."""
+    looks at the folder again after it lets go), `prune` the cache, then build every `KEY.request` in
+    the folder, oldest first, until none is left; the number that failed (each leaves `KEY.failed`
+    saying why)."""
     folder_path = Path(folder)
     fd = _try_lock(folder_path)  # released by the kernel when this process ends
     if fd is None:  # a builder works here: it looks at the folder again before it ends

@@ -94,6 +94,7 @@ class EpisodeRunner:
             # shapes and dtypes it was built for (memo'd with it), or torch.compile runs this episode
             if package is not None and self._package.signature == _signature(inputs):
                 carry, self.last_run = package.run(inputs), "package"
+                episode_cache.mark_used(self.package_path)
             else:
                 fused = self._fused_rollout(step, spec)
                 for _ in range(T // self.chunk):
