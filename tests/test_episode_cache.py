@@ -456,6 +456,7 @@ def test_a_builder_prunes_what_no_process_used_for_long(tmp_path):
     empty = tmp_path / ("a" * 16)  # made by a process that never asked for a build
     empty.mkdir()
     _age(empty, 2, now)
+    (tmp_path / ("b" * 16)).mkdir()  # the same, made just now: kept
     held = episode_cache._try_lock(busy)
     try:
         removed = episode_cache.prune(mine, now)
@@ -464,7 +465,8 @@ def test_a_builder_prunes_what_no_process_used_for_long(tmp_path):
     # by last use: 1 (0.05 days), 2, 3 the three kept; 4 (0.5 days idle) stays too; 5 and 6 go
     assert sorted(p.name for p in removed) == sorted([*stale, "5" * 16, "6" * 16, "a" * 16])
     left = sorted(p.name for p in tmp_path.iterdir())
-    assert left == sorted(["0" * 16, "1" * 16, "2" * 16, "3" * 16, "4" * 16, "7" * 16, "8" * 16, "9" * 16])
+    assert left == sorted(["0" * 16, "1" * 16, "2" * 16, "3" * 16, "4" * 16, "7" * 16, "8" * 16, "9" * 16,
+                           "b" * 16])
     assert sorted(p.name for p in mine.iterdir()) == sorted((set(kept) | set(_FILES)) - set(stale))
     assert len(list(busy.iterdir())) == len(_FILES) and len(list(shared.iterdir())) == len(_FILES) + 1
     assert len(list(no_lock.iterdir())) == 1
@@ -494,9 +496,10 @@ def test_a_setup_used_after_it_was_judged_idle_stays(tmp_path):
 def test_a_package_in_use_is_marked_every_so_often(tmp_path, monkeypatch):
     package = tmp_path / f"{'a' * 32}{episode_cache.SUFFIX}"
     package.write_bytes(b"x")
-    clock = [1000.0]
-    monkeypatch.setattr(episode_cache.time, "monotonic", lambda: clock[0])
+    clock = [time.time()]
+    monkeypatch.setattr(episode_cache, "time", types.SimpleNamespace(time=lambda: clock[0]))
     monkeypatch.setattr(episode_cache, "_marked", {})
+    episode_cache.mark_used(None)  # no package: nothing to mark
     for step, marked in ((0, True), (episode_cache.MARK_EVERY_S - 1, False), (2, True)):
         clock[0] += step
         _age(package, 5, time.time())
@@ -548,3 +551,76 @@ def test_a_builder_looks_again_after_it_lets_go(tmp_path, monkeypatch):
             assert built == [request.key()] and (tmp_path / f"{later.key()}.request").exists()
     monkeypatch.undo()
     os.close(held[0])
+
+
+def test_pruning_keeps_what_is_not_plainly_the_caches(tmp_path, monkeypatch):
+    """A link to a setup-looking folder elsewhere, and a folder holding a directory under a package's
+    name, stay as they are; an error on one folder does not stop the next; a folder written to just
+    before its rename is put back; a half-removed hidden folder goes after a day, unless someone's
+    file is in it."""
+    now = time.time()
+    root, elsewhere = tmp_path / "cache", tmp_path / "elsewhere"
+    root.mkdir()
+    elsewhere.mkdir()
+    mine = _setup_folder(root, "0" * 16, 0, now)
+    target = _setup_folder(elsewhere, "1" * 16, 40 * 24 * 3600, now)
+    (root / ("1" * 16)).symlink_to(target)
+    odd = _setup_folder(root, "2" * 16, 40 * 24 * 3600, now)
+    (odd / f"{'f' * 32}{episode_cache.SUFFIX}").mkdir()  # a directory, not a package
+    _age(odd / f"{'f' * 32}{episode_cache.SUFFIX}", 40, now)
+    _age(odd, 40, now)
+    for n in ("3" * 16, "4" * 16):
+        _setup_folder(root, n, 40 * 24 * 3600, now)
+    leftovers = {}
+    for name, days, extra in ((".5555555555555555.removing.1", 2, None),
+                              (".6666666666666666.removing.2", 0.5, None),
+                              (".7777777777777777.removing.3", 2, "notes.txt")):
+        leftovers[name] = _setup_folder(root, name, days * 24 * 3600, now, extra=extra)
+    real, calls = episode_cache._remove_setup, []
+
+    def fails_once(folder, used):
+        calls.append(folder.name)
+        if len(calls) == 1:
+            raise PermissionError("not ours to open")
+        return real(folder, used)
+
+    emptied, real_empty = [], episode_cache._empty
+
+    def spied_empty(fd):  # which folders pruning began to empty
+        emptied.append(os.readlink(f"/proc/self/fd/{fd}"))
+        real_empty(fd)
+
+    monkeypatch.setattr(episode_cache, "_remove_setup", fails_once)
+    monkeypatch.setattr(episode_cache, "_empty", spied_empty)
+    removed = episode_cache.prune(mine, now)
+    assert not [f for f in emptied if "2222" in f]  # the folder with a directory in it: never begun
+    assert len(calls) == 3 and "1" * 16 not in calls  # the link is never a candidate
+    failed = calls[0]
+    assert sorted(p.name for p in removed) == sorted(
+        {"3" * 16, "4" * 16} - {failed} | {".5555555555555555.removing.1"})
+    assert len(list(target.iterdir())) == len(_FILES) and (root / ("1" * 16)).is_symlink()
+    assert len(list(odd.iterdir())) == len(_FILES) + 1
+    (other,) = {"3" * 16, "4" * 16} - {failed}
+    assert (root / failed).exists() and not (root / other).exists()
+    kept = (".6666666666666666.removing.2", ".7777777777777777.removing.3")  # a fresh one; someone's file
+    assert all(leftovers[n].exists() for n in kept)
+
+    folder = _setup_folder(root, "8" * 16, 40 * 24 * 3600, now)
+    judged = episode_cache._last_use(folder)
+    answers = iter([True, False])  # ours before the rename; someone's file in it just after
+    monkeypatch.setattr(episode_cache, "_only_ours", lambda fd: next(answers))
+    assert real(folder, judged) is False
+    assert len(list(folder.iterdir())) == len(_FILES)  # back under its name, whole
+    assert not [p for p in root.iterdir() if p.name.startswith(".8888")]
+
+
+def test_a_request_is_written_where_its_folder_was_pruned(tmp_path, monkeypatch):
+    request = _request()
+    folder = tmp_path / ("0" * 16)
+    monkeypatch.setattr(episode_cache, "_pending", {})
+    monkeypatch.setattr(episode_cache, "_hooked_pid", None)
+    monkeypatch.setattr(episode_cache.atexit, "register", lambda f: None)
+    monkeypatch.setattr(episode_cache.subprocess, "Popen", lambda cmd, **k: None)
+    assert episode_cache.request_build(request, folder, request.key()) is True  # the folder is gone
+    assert episode_cache.start_pending() == [folder / f"{request.key()}.request"]
+    assert (folder / f"{request.key()}.request").exists()

@@ -80,6 +80,8 @@ MIN_IDLE_S = 24 * 3600
 _OUR_FILE = re.compile(r"builder\.lock|builder\.log|\.?[0-9a-f]{32}"
                        r"(\.pt2|\.[0-9]+\.tmp\.pt2|\.request(\.[0-9]+)?|\.failed(\.[0-9]+)?)")
 _SETUP_NAME = re.compile(r"[0-9a-f]{16}")
+#: A setup subfolder a builder renamed to remove it (`_remove_setup`): `.SETUP.removing.PID`.
+_REMOVING = re.compile(r"\.[0-9a-f]{16}\.removing\.[0-9]+")
 ROOT = Path(__file__).resolve().parents[1]  # the prosky package
 #: The builder process: at the lowest priority before it imports anything, then prosky from the parent's
 #: own files (argv[1], the package's folder; not whatever prosky sys.path would find), then `_main`.
@@ -274,13 +276,30 @@ def _last_use(folder: Path | int) -> float:
     return max(times)
 
 
+def _only_ours(fd: int) -> bool:
+    """Whether the open folder holds nothing but this module's files (or links by their names)."""
+    with os.scandir(fd) as entries:
+        return all(_OUR_FILE.fullmatch(e.name) and not e.is_dir(follow_symlinks=False) for e in entries)
+
+
+def _empty(fd: int) -> None:
+    """Unlink this module's files from the open folder (a link: the link, not its target), its lock
+    last, so that a folder left half-emptied by an error is still recognised as a setup's."""
+    names = sorted(os.listdir(fd), key=lambda n: n == LOCK_NAME)
+    for name in names:
+        if _OUR_FILE.fullmatch(name):
+            os.unlink(name, dir_fd=fd)
+
+
 def _remove_setup(folder: Path, used: float) -> bool:
     """Remove another setup's subfolder, judged unused since `used`, if it holds only this module's
     files and no builder works there; True if removed.
 
-    The folder is opened without following a link, its lock taken and its last use read again; it is
-    renamed to a hidden name, then emptied through its descriptor: from the rename on, no process of its
-    setup finds it (one that comes makes a fresh folder), and a link swapped in is never followed."""
+    The folder is opened without following a link, its lock taken and its contents and last use read
+    again; it is renamed to a hidden name (`_REMOVING`), read once more (a process that wrote into it
+    just before the rename puts it back), then emptied through its descriptor and removed. From the
+    rename on no process of its setup finds it (one that comes makes a fresh folder), and a link swapped
+    in is never followed. An error after the rename puts the folder back under its name where it can."""
     fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
     lock = parent = None
     try:
@@ -289,30 +308,53 @@ def _remove_setup(folder: Path, used: float) -> bool:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:  # no lock file any more, or a builder works there
             return False
-        if not all(_OUR_FILE.fullmatch(n) for n in os.listdir(fd)) or _last_use(fd) > used:
+        if not _only_ours(fd) or _last_use(fd) > used:
             return False  # something of someone else's, or used since it was judged
         parent = os.open(folder.parent, os.O_RDONLY | os.O_DIRECTORY)
         hidden = f".{folder.name}.removing.{os.getpid()}"
         os.rename(folder.name, hidden, src_dir_fd=parent, dst_dir_fd=parent)
-        for name in os.listdir(fd):
-            if _OUR_FILE.fullmatch(name):
-                os.unlink(name, dir_fd=fd)  # a link: the link, not its target
-        os.rmdir(hidden, dir_fd=parent)
-        return True
+        try:
+            if not _only_ours(fd) or _last_use(fd) > used:
+                raise InterruptedError("written to just before it was renamed")
+            _empty(fd)
+            os.rmdir(hidden, dir_fd=parent)
+            return True
+        except OSError:
+            try:
+                os.rename(hidden, folder.name, src_dir_fd=parent, dst_dir_fd=parent)
+            except OSError:  # a fresh folder took its name meanwhile: `prune` clears this one later
+                pass
+            return False
     finally:
         for f in (lock, parent, fd):
             if f is not None:
                 os.close(f)
 
 
+def _clear_leftover(folder: Path) -> bool:
+    """Remove a hidden folder that a pruning builder left (`_REMOVING`: it died, or could not put the
+    folder back), if it holds only this module's files; True if removed."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    try:
+        if not _only_ours(fd):
+            return False
+        _empty(fd)
+    finally:
+        os.close(fd)
+    folder.rmdir()
+    return True
+
+
 def prune(folder: Path, now: float | None = None) -> list[Path]:
     """Keep the cache from growing without bound (run by a builder, holding `folder`'s lock). In
-    `folder`: remove the packages and failure records unused for `MAX_UNUSED_S`, and temporary files
-    older than `MIN_IDLE_S` (of processes that died writing them). Beside it: remove the other setups'
+    `folder`: remove the packages and failure records unused for `MAX_UNUSED_S`, and the temporary
+    request and failure files older than `MIN_IDLE_S` (of processes that died writing them; `_main`
+    removes a dead builder's package files before). Beside it: remove the other setups'
     subfolders unused for `MAX_UNUSED_S`, and those past the `KEEP_SETUPS` most recently used that no
     process used for `MIN_IDLE_S`, where they hold only this module's files (one holding anything else
-    is left as it is; so is one a builder works in), and empty setup-named folders idle for
-    `MIN_IDLE_S`. A subfolder is another setup's by its name and its builder lock. The paths removed."""
+    is left as it is; so is one a builder works in), empty setup-named folders idle for `MIN_IDLE_S`,
+    and what a pruning builder left half-removed for as long. A subfolder is another setup's by its name
+    and its builder lock. The paths removed."""
     now = time.time() if now is None else now
     removed = []
     for entry in os.scandir(folder):
@@ -330,8 +372,13 @@ def prune(folder: Path, now: float | None = None) -> list[Path]:
     others = []
     for sibling in folder.parent.iterdir():
         try:
-            if sibling == folder or not _SETUP_NAME.fullmatch(sibling.name) or sibling.is_symlink() \
-                    or not sibling.is_dir():
+            if sibling.is_symlink() or not sibling.is_dir():
+                continue
+            if _REMOVING.fullmatch(sibling.name):  # a pruning builder's leftover
+                if now - sibling.stat().st_mtime > MIN_IDLE_S and _clear_leftover(sibling):
+                    removed.append(sibling)
+                continue
+            if sibling == folder or not _SETUP_NAME.fullmatch(sibling.name):
                 continue
             if (sibling / LOCK_NAME).is_file():
                 others.append((_last_use(sibling), sibling))
@@ -352,17 +399,17 @@ def prune(folder: Path, now: float | None = None) -> list[Path]:
     return removed
 
 
-#: When this process last marked each package it runs as used (`mark_used`; time.monotonic()).
+#: When this process last marked each package it runs as used (`mark_used`; time.time()).
 _marked: dict[Path, float] = {}
 #: How often a process marks a package it keeps running as used.
 MARK_EVERY_S = 3600.0
 
 
-def mark_used(path: Path) -> None:
+def mark_used(path: Path | None) -> None:
     """Touch a package this process runs, at most every `MARK_EVERY_S`: a run that loads it once and
     trains for days keeps its setup's subfolder from looking idle to another setup's builder."""
-    now = time.monotonic()
-    if now - _marked.get(path, -MARK_EVERY_S) < MARK_EVERY_S:
+    now = time.time()  # wall clock, as the mtimes a pruning builder compares are
+    if path is None or now - _marked.get(path, -MARK_EVERY_S) < MARK_EVERY_S:
         return
     _marked[path] = now
     try:
