@@ -357,18 +357,20 @@ def prune(folder: Path, now: float | None = None) -> list[Path]:
     and its builder lock. The paths removed."""
     now = time.time() if now is None else now
     removed = []
-    for entry in os.scandir(folder):
-        if not _OUR_FILE.fullmatch(entry.name) or entry.name in (LOCK_NAME, LOG_NAME):
-            continue
-        temporary = entry.name.startswith(".")
-        if not (temporary or entry.name.endswith((SUFFIX, ".failed"))):
-            continue  # requests wait for this builder
-        try:
-            if now - entry.stat(follow_symlinks=False).st_mtime > (MIN_IDLE_S if temporary else MAX_UNUSED_S):
-                os.unlink(entry.path)
-                removed.append(Path(entry.path))
-        except OSError:
-            pass
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            if not _OUR_FILE.fullmatch(entry.name) or entry.name in (LOCK_NAME, LOG_NAME):
+                continue
+            temporary = entry.name.startswith(".")
+            if not (temporary or entry.name.endswith((SUFFIX, ".failed"))):
+                continue  # requests wait for this builder
+            try:
+                age = now - entry.stat(follow_symlinks=False).st_mtime
+                if age > (MIN_IDLE_S if temporary else MAX_UNUSED_S):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+            except OSError:
+                pass
     others = []
     for sibling in folder.parent.iterdir():
         try:
