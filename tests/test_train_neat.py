@@ -24,6 +24,7 @@ from prosky.neat import compile_genome
 from prosky.neat.reporting import Reporter
 from prosky.neat.tables.population import RowsStack
 from prosky.sim import UavNomaEnv, presets, rollout
+from prosky.train.episode_runner import supported_options
 from prosky.train.evaluate import champion_policy
 from prosky.train.evaluator import PopulationEvaluator
 from prosky.train.neat_trainer import ENGINES, NeatTrainer, neat_config_for, with_restarts
@@ -104,7 +105,7 @@ print(json.dumps(out))
 """
 
 
-@pytest.mark.skipif(not evaluator_module.loop_options(),
+@pytest.mark.skipif(not supported_options(evaluator_module.LOOP_OPTIONS),
                     reason="this torch's inductor has no option to cache a while_loop")
 def test_compiled_episode_loop_enters_the_fx_graph_cache(tmp_path):
     """The while_loop episode is stored in inductor's FX graph cache (LOOP_OPTIONS): a second compile of

@@ -60,13 +60,6 @@ CPU_OPTIONS = {"cpp_wrapper": True, "realize_reads_threshold": 1, "cpp.enable_lo
 LOOP_OPTIONS = {"unsafe_marked_cacheable_functions": {"torch.ops.higher_order.while_loop": torch.__version__}}
 
 
-def loop_options() -> dict:
-    """`LOOP_OPTIONS` where the installed torch's inductor has the option (torch.compile rejects an
-    unknown one; older torch versions lack it), else none."""
-    from .episode_runner import supported_options
-
-    return supported_options(LOOP_OPTIONS)
-
 #: Most genomes in one compiled CPU rollout; a larger population runs as consecutive blocks of equal
 #: size, at most this many each. Every step reads each genome's padded weights (5 KB at 16 hidden
 #: slots), so a rollout of thousands of genomes streams them from memory 300 times an episode, while a
