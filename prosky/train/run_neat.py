@@ -29,7 +29,6 @@ def default_logdir(scenario_name: str, algo: str, seed: int) -> Path:
     return Path("runs") / f"{scenario_name}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-
 #: Files that mark a folder as holding a training run.
 RUN_FILES = ("checkpoint.pkl", "champion.pt", "champion.png")
 
