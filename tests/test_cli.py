@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -393,6 +394,18 @@ def test_evaluate_model_names_options_it_cannot_apply_and_damaged_champions(tmp_
         torch.jit.save(torch.jit.script(module), str(foreign), _extra_files=meta)
         code, out, err = run_main(["evaluate", "model", str(foreign), "--json"], capsys)
         assert code == 2 and f"error: argument champion: {foreign}'s module {flaw}" in err, err
+    # finite scores while h = 50 only: the UAV starts there and moves every step, and reference_code's
+    # observation shows the state before the step's move, so step 2 is the first to see another h
+    class LateNaN(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            at_start = (x[:, -1:] == 50.0).to(x.dtype)
+            return torch.zeros(x.shape[0], 32, dtype=x.dtype) / at_start.expand(-1, 32)
+
+    late = tmp_path / "late.pt"
+    torch.jit.save(torch.jit.script(LateNaN()), str(late), _extra_files=meta)
+    code, out, err = run_main(["evaluate", "model", str(late), "--json"], capsys)
+    assert code == 2 and f"error: argument champion: {late}'s module returns non-finite scores at step 2 " \
+        "of its episode (0 is the first)" in err, err
     # a prosky.json whose counts contradict its own scenario names the champion, not --scenario
     contradicting = json.loads(meta["prosky.json"])
     contradicting["actions"]["n_actions"] = 31
@@ -486,6 +499,18 @@ def test_config_flaws_name_the_option_that_holds_them(tmp_path, capsys):
                                "--logdir", str(tmp_path / "e")], capsys)
     assert code == 2 and "error: argument --config: the champion's network returns non-finite scores" in err
     assert "Traceback" not in err and not (tmp_path / "e" / "champion.pt").exists(), err
+    # scores finite at the first observation that overflow later in the episode: refused all the same,
+    # naming the step (weights of 3e38: the first step's inputs sum to a negative input of the relus)
+    late = _ini(tmp_path, "late.ini", {"weight_init_mean": "3e38", "weight_init_stdev": "0",
+                                       "weight_max_value": "1e39", "weight_min_value": "-1e39",
+                                       "weight_mutate_rate": "0", "weight_replace_rate": "0"})
+    for seeds, whose in (("1", "the champion's network returns"), ("2", "the champion's network (seed ")):
+        logdir = tmp_path / f"f{seeds}"
+        code, out, err = run_main([*tiny, "--config", late, "--pop-size", "4", "--generations", "1",
+                                   "--seeds", seeds, "--logdir", str(logdir)], capsys)
+        assert code == 2 and f"error: argument --config: {whose}" in err, err
+        assert re.search(r"non-finite scores at step [1-9]\d* of its episode", err), err
+        assert "Traceback" not in err and not (logdir / "champion.pt").exists(), err
 
 
 def test_a_run_ends_where_a_population_reaches_the_fitness_threshold(tmp_path, capsys):

@@ -41,11 +41,19 @@ def with_champion_inputs(target: Scenario, stored: Scenario) -> Scenario:
     return target.replace(observation=stored.observation, obs_state=obs_state)
 
 
-def champion_policy(module: torch.nn.Module):
-    """policy(obs, t) -> argmax action of a module mapping obs [B, obs_dim] to scores [B, n_actions]."""
+class NonFiniteScores(ValueError):
+    """A champion's module returned a non-finite score during its episode (its argmax would be no choice)."""
+
+
+def champion_policy(module: torch.nn.Module, check_finite: bool = False):
+    """policy(obs, t) -> argmax action of a module mapping obs [B, obs_dim] to scores [B, n_actions].
+    With `check_finite`, a NonFiniteScores naming the step where some score is inf or NaN."""
 
     def policy(obs: torch.Tensor, t: int) -> torch.Tensor:
-        return module(obs).argmax(dim=-1)
+        scores = module(obs)
+        if check_finite and not bool(torch.isfinite(scores).all()):
+            raise NonFiniteScores(f"returns non-finite scores at step {t} of its episode (0 is the first)")
+        return scores.argmax(dim=-1)
 
     return policy
 
@@ -85,7 +93,10 @@ def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario]
     env = UavNomaEnv(scn, num_envs=1, device=device, dtype=torch.float32, seed=0)
     with torch.no_grad():
         _check_scores(module, env, path)
-        res = rollout(env, champion_policy(module), record=trace is not None)
+        try:
+            res = rollout(env, champion_policy(module, check_finite=True), record=trace is not None)
+        except NonFiniteScores as e:
+            raise ArgumentError(f"champion: {path}'s module {e}") from None
     out = res.summary(0)
     out.update({"scenario": scn.name, "power_dbm": scn.power_dbm, "rmin": scn.rmin,
                 "reward": scn.reward_settings, "observation": scn.observation, "obs_state": scn.obs_state,

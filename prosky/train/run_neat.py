@@ -19,7 +19,7 @@ from ..sim.observation import describe
 from .allocator import keep_freed_memory
 from .champion import champion_meta, draw_topology, save_module
 from .checkpoint import read_checkpoint
-from .evaluate import champion_policy
+from .evaluate import NonFiniteScores, champion_policy
 from .neat_trainer import NeatTrainer, neat_config_for, with_restarts
 from .reporting import ProgressReporter, TensorBoardReporter
 
@@ -92,10 +92,20 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
 
 
 def champion_episode(genome, config, scenario, device) -> dict:
-    """One greedy episode of the compiled champion in a single env (float32, as exported)."""
+    """One greedy episode of the compiled champion in a single env (float32, as exported); a
+    NonFiniteScores where its network's scores are inf or NaN at some step."""
     env = UavNomaEnv(scenario, num_envs=1, device=device, seed=0)
     net = compile_genome(genome, config).to(device=device, dtype=torch.float32)
-    return rollout(env, champion_policy(net)).summary(0)
+    return rollout(env, champion_policy(net, check_finite=True)).summary(0)
+
+
+def _overflowing_config(flaw: str, logdir: Path, seed: int | None = None) -> ArgumentError:
+    """The --config error for a champion whose float32 network gives non-finite scores (`flaw`)."""
+    whose = "the champion's network" + (f" (seed {seed}'s)" if seed is not None else "")
+    return ArgumentError(f"--config: {whose} {flaw} in float32, as champions are run and saved: the INI "
+                         "lets its genes take values that float32 cannot hold or whose sums overflow it (see "
+                         "the bias, response and weight init_mean, init_stdev, min_value and max_value); no "
+                         f"champion was saved, the run's checkpoint and logs are in {logdir}")
 
 
 def train_neat_from_args(args, scenario_from_args, device) -> dict:
@@ -198,7 +208,12 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
     per_seed = []
     champions = trainer.champions()
     for k, (seed, genome, pop) in enumerate(zip(seeds, champions, trainer.populations, strict=True)):
-        ep = champion_episode(genome, config, scn, device)
+        try:
+            ep = champion_episode(genome, config, scn, device)
+        except NonFiniteScores as e:  # the published INI's bounded genes cannot get here: a given INI's can
+            if not args.config:
+                raise
+            raise _overflowing_config(str(e), logdir, seed if len(seeds) > 1 else None) from e
         why = trainer.extinct.get(k) or ("reached the fitness threshold" if pop.done else None)
         per_seed.append({"seed": seed, "fitness": genome.fitness, **ep, "generations": reached[k],
                          "stopped_early": why})
@@ -212,11 +227,7 @@ def train_neat_from_args(args, scenario_from_args, device) -> dict:
         flaw = str(e).removeprefix("module: ")
         if not (args.config and flaw.startswith("returns non-finite scores")):
             raise
-        raise ArgumentError(f"--config: the champion's network {flaw} in float32, as champions are "
-                            "saved: the INI lets its genes take values that float32 cannot hold or whose "
-                            "sums overflow it (see the bias, response and weight init_mean, "
-                            "init_stdev, min_value and max_value); no champion was saved, the run's "
-                            f"checkpoint and logs are in {logdir}") from e
+        raise _overflowing_config(flaw, logdir) from e
     draw_topology(genome, config, logdir / "champion.png", input_names=describe(scn))
     rates = [s["sum_rate_gbps"] for s in per_seed]
     out = {
