@@ -602,6 +602,23 @@ def test_resume_names_the_config_keys_that_differ(tmp_path):
         other.load_state(tmp_path / "ck.pkl")
 
 
+
+def test_resume_names_every_difference_at_once(tmp_path):
+    """Seeds, NEAT config and evaluation mode all differ: one refusal names all three, so that a user
+    does not fix one and learn of the next on the next try."""
+    scn, cfg = small(pop=8)
+    NeatTrainer(scn, cfg, [0]).run(1, checkpoint_path=tmp_path / "ck.pkl")
+    other = NeatTrainer(scn, cfg.replace(neat={"pop_size": 10}), [1], compile=True)
+    with pytest.raises(ArgumentError) as e:
+        other.load_state(tmp_path / "ck.pkl")
+    text = str(e.value)
+    assert text.startswith("--resume: the checkpoint's run differs from this one (checkpoint -> this run: "
+                           "seeds (--seed / --seeds): [0] -> [1])"), text
+    assert "; also --resume: the checkpoint's NEAT config" in text and "[NEAT] pop_size: 8 -> 10" in text
+    assert text.endswith("; also --compile: the checkpoint's generations were evaluated eagerly, this run "
+                         "would not; the two round float32 differently, so it would not continue that run "
+                         "exactly (--compile off, or auto, follows the checkpoint)"), text
+
 def test_default_config_breeds_as_the_published_code_and_an_ini_is_read_as_written(tmp_path):
     from prosky.train.neat_trainer import PUBLISHED_INI
 

@@ -307,40 +307,49 @@ class NeatTrainer:
     def load_state(self, checkpoint: str | Path | dict) -> None:
         """Continue from a checkpoint written by `save` (a path, or `read_checkpoint`'s dict): scenario,
         seeds, layouts, engine, NEAT config, device type and evaluation mode must match, or an
-        ArgumentError names what differs."""
+        ArgumentError names every one that differs (the first named leads the message)."""
         state = (checked_state(checkpoint, "the state given") if isinstance(checkpoint, dict)
                  else read_checkpoint(checkpoint))
-        if state["envs_per_genome"] != self.envs_per_genome:
-            raise ArgumentError(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, "
-                                f"this run {self.envs_per_genome}")
-        if type(state["populations"][0]) is not type(self.populations[0]):
-            engine = next((k for k, v in ENGINES.items() if type(state["populations"][0]) is v), "?")
-            raise ArgumentError(f"--resume: the checkpoint was made with --engine {engine}, this run uses "
-                                f"--engine {self.engine}")
-        differ = _run_differences(state, self)
-        if differ:
-            raise ArgumentError(f"--resume: the checkpoint's run differs from this one (checkpoint -> this "
-                                f"run: {'; '.join(differ)})")
-        if state["populations"][0].config != self.config:
-            diff = "; ".join(state["populations"][0].config.differences(self.config))
-            raise ArgumentError(f"--resume: the checkpoint's NEAT config (--config / --pop-size / "
-                                f"--restart-after) differs from this run's (checkpoint -> this run: {diff})")
-        ran_on, here = checkpoint_device(state), self.env.device.type
-        if ran_on != here:
-            raise ArgumentError(f"--device: the checkpoint's generations ran on {ran_on}, this run's device "
-                                f"is {here}; its env's random stream is a {ran_on} generator's and {here} "
-                                f"rounds float32 differently, so it would not continue that run (resume it "
-                                f"with --device {ran_on})")
-        compiled = state.get("compile")  # absent in checkpoints written before it was recorded
-        if compiled is not None and compiled != self.evaluator.compile:
-            how, option = {True: ("compiled", "on"), False: ("eagerly", "off")}[compiled]
-            raise ArgumentError(f"--compile: the checkpoint's generations were evaluated {how}, this run "
-                                f"would not; the two round float32 differently, so it would not continue "
-                                f"that run exactly (--compile {option}, or auto, follows the checkpoint)")
+        problems = self._resume_problems(state)
+        if problems:
+            raise ArgumentError("; also ".join(problems))
         self.populations = state["populations"]
         self.extinct, self._frozen = dict(state.get("extinct", {})), dict(state.get("frozen", {}))
         self.env.generator.set_state(state["env_rng"])
         self.env_steps, self.history = state["env_steps"], state["history"]
+
+    def _resume_problems(self, state: dict) -> list[str]:
+        """Why this trainer cannot continue `state`'s run: one message per thing that differs, each
+        beginning with the option that sets it."""
+        out = []
+        if state["envs_per_genome"] != self.envs_per_genome:
+            out.append(f"--resume: the checkpoint has {state['envs_per_genome']} envs per genome, this run "
+                       f"{self.envs_per_genome}")
+        if type(state["populations"][0]) is not type(self.populations[0]):
+            engine = next((k for k, v in ENGINES.items() if type(state["populations"][0]) is v), "?")
+            out.append(f"--resume: the checkpoint was made with --engine {engine}, this run uses --engine "
+                       f"{self.engine}")
+        differ = _run_differences(state, self)
+        if differ:
+            out.append(f"--resume: the checkpoint's run differs from this one (checkpoint -> this run: "
+                       f"{'; '.join(differ)})")
+        if state["populations"][0].config != self.config:
+            diff = "; ".join(state["populations"][0].config.differences(self.config))
+            out.append(f"--resume: the checkpoint's NEAT config (--config / --pop-size / --restart-after) "
+                       f"differs from this run's (checkpoint -> this run: {diff})")
+        ran_on, here = checkpoint_device(state), self.env.device.type
+        if ran_on != here:
+            out.append(f"--device: the checkpoint's generations ran on {ran_on}, this run's device is "
+                       f"{here}; its env's random stream is a {ran_on} generator's and {here} rounds "
+                       f"float32 differently, so it would not continue that run (resume it with --device "
+                       f"{ran_on})")
+        compiled = state.get("compile")  # absent in checkpoints written before it was recorded
+        if compiled is not None and compiled != self.evaluator.compile:
+            how, option = {True: ("compiled", "on"), False: ("eagerly", "off")}[compiled]
+            out.append(f"--compile: the checkpoint's generations were evaluated {how}, this run would not; "
+                       f"the two round float32 differently, so it would not continue that run exactly "
+                       f"(--compile {option}, or auto, follows the checkpoint)")
+        return out
 
 
 def _run_differences(state: dict, trainer: NeatTrainer) -> list[str]:
