@@ -107,7 +107,8 @@ def _common(p: argparse.ArgumentParser, scenario_default: str | None = "referenc
     for option, text in REWARD_OPTIONS.values():
         p.add_argument(option, type=finite_float, default=None,
                        help=f"{text}; in [0, {REWARD_WEIGHT_RANGE_TEXT}]")
-    p.add_argument("--num-users", type=positive_int, default=None, help="users (random_layout only)")
+    p.add_argument("--num-users", type=positive_int, default=None,
+                   help="users (random_layout only; default 4)")
     p.add_argument("--layout-seed", type=seed_int, default=None,
                    help="layout seed (random_layout, and train neat --random-layouts; default 0)")
     p.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
