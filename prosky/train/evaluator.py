@@ -19,8 +19,9 @@ MIN_DEPTH = 4
 
 #: Hidden-slot capacity to start from. Published-config runs of 1000 generations often outgrow 8: two of
 #: the three seed-0 runs whose compiles were recorded (one per engine, at generations 625 and 792), and
-#: each growth compiled again for about 12 s. 16 slots cost about 3-4 ms an episode more than 8 at pop 50
-#: (benchmarks/bench_unroll.py --hidden 8 16: min 23.0 against 19.6-19.9 ms).
+#: each growth compiled again for about 12 s. 16 slots cost about 2 ms an episode more than 8 at pop 50
+#: (benchmarks/bench_unroll.py --hidden 8 16: min 10.0 against 7.9 ms at 4b1cc28; 23.0 against 19.6-19.9
+#: in an older round).
 MIN_HIDDEN = 16
 
 #: Steps per iteration of the CPU episode loop (a divisor of num_steps is used). With inductor's Python
