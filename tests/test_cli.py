@@ -185,6 +185,15 @@ def test_train_neat_refuses_bad_resume_and_logdir_without_leftovers(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["elitist.ini", "file", "junk.pkl"]
 
 
+def test_a_logdir_that_is_a_dangling_link_is_refused_naming_its_target(tmp_path, capsys):
+    (tmp_path / "link").symlink_to(tmp_path / "gone" / "run")
+    code, out, err = run_main(["train", "neat", "--generations", "1", "--pop-size", "4", "--compile", "off",
+                               "--no-progress", "--logdir", str(tmp_path / "link")], capsys)
+    assert code == 2 and f"error: argument --logdir: {tmp_path / 'link'} is a symbolic link to " \
+        f"{tmp_path / 'gone' / 'run'}, which does not exist" in err, err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["link"]
+
+
 def test_a_logdir_without_room_for_its_files_is_refused_before_any_folder_is_made(tmp_path, capsys):
     """Each part of the name fits the file system's limit, the whole path too, but not with the event
     file's name inside: refused, naming --logdir, with no chain of empty folders left behind."""

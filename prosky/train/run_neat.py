@@ -70,6 +70,9 @@ def _check_logdir(logdir: Path, resume: str | None) -> None:
         exists = False
     except OSError as e:  # a name the file system refuses (a part of it too long), a folder we may not read
         raise ArgumentError(f"--logdir: cannot use {logdir} ({e.strerror or e})") from e
+    if not exists and os.path.islink(logdir):  # (mkdir would say only "File exists")
+        raise ArgumentError(f"--logdir: {logdir} is a symbolic link to {os.readlink(logdir)}, which does not "
+                            f"exist; create that folder first, or give another --logdir")
     full, path_max = len(os.fsencode(logdir.absolute())), _path_max(logdir)
     if full + NAME_ROOM > path_max:
         raise ArgumentError(f"--logdir: {logdir} is {full} bytes long as a full path; the files a run "
