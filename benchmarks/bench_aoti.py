@@ -31,6 +31,7 @@ from pathlib import Path
 
 import torch
 
+from prosky.cli import int_at_least
 from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
 from prosky.train import episode_cache
@@ -133,7 +134,8 @@ def run(args) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=30, help="episodes of each path, alternating")
-    ap.add_argument("--pop", type=int, default=50, help="genomes (one env each)")
+    ap.add_argument("--pop", type=int_at_least(2), default=50,
+                    help="genomes (one env each); at least 2 (the published config's elitism)")
     ap.add_argument("--out", type=Path, default=Path("runs/bench_aoti.json"), help="where the JSON goes")
     args = ap.parse_args()
     if args.rounds < 1 or args.pop < 1:

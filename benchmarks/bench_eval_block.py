@@ -21,6 +21,7 @@ import time
 
 import torch
 
+from prosky.cli import int_at_least
 from prosky.neat.tables import TablePopulation
 from prosky.sim import UavNomaEnv, presets
 from prosky.train.evaluator import PopulationEvaluator
@@ -34,7 +35,8 @@ os.environ["PROSKY_EPISODE_CACHE"] = "0"
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pop", type=int, default=5000)
+    ap.add_argument("--pop", type=int_at_least(2), default=5000,
+                    help="genomes; at least 2 (the published config's elitism)")
     ap.add_argument("--blocks", type=int, nargs="+", default=[0, 250, 500, 1000, 2000])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1)

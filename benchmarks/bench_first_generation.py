@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 
+from prosky.cli import int_at_least
 from prosky.train.evaluator import CPU_OPTIONS, LOOP_OPTIONS
 
 DROPPABLE = {**CPU_OPTIONS, **LOOP_OPTIONS}  # the options a mode may leave out
@@ -92,7 +93,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2, help="cold and warm runs each")
     ap.add_argument("--modes", nargs="+", default=["loop:3", "chunk:10"])
-    ap.add_argument("--pop", type=int, default=50)
+    ap.add_argument("--pop", type=int_at_least(2), default=50,
+                    help="genomes; at least 2 (the published config's elitism)")
     args = ap.parse_args(argv)
     for m in args.modes:
         base, *procs = m.split("@")

@@ -20,8 +20,10 @@ import statistics
 import subprocess
 import sys
 
+from prosky.cli import int_at_least
+
 WORKER = r"""
-import hashlib, json, statistics, sys, time
+import hashlib, json, os, statistics, sys, time
 import torch
 torch.set_num_threads(1)
 from prosky.sim import presets
@@ -59,9 +61,12 @@ print(json.dumps({"processes": ev.processes, "eval_ms": 1e3 * statistics.median(
 
 def run(processes: int, generations: int, pop: int) -> dict:
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, "-c", WORKER, str(processes), str(generations), str(pop)],
-                         env=env, check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    res = subprocess.run([sys.executable, "-c", WORKER, str(processes), str(generations), str(pop)],
+                         env=env, capture_output=True, text=True)
+    if res.returncode:  # the worker's own error, not only its exit status
+        sys.exit(f"bench_processes: the run with {processes} process(es) failed (exit {res.returncode}):\n"
+                 f"{res.stderr[-3000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -69,10 +74,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--processes", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--generations", type=int, default=60, help="timed generations after the warm-up")
-    ap.add_argument("--pop", type=int, default=50)
+    ap.add_argument("--pop", type=int_at_least(2), default=50,
+                    help="genomes; at least 2 (the published config's elitism)")
     args = ap.parse_args(argv)
-    if args.rounds < 1 or args.generations < 1 or args.pop < 1 or min(args.processes) < 1:
-        ap.error("--rounds, --generations, --pop and --processes must be >= 1")
+    if args.rounds < 1 or args.generations < 1 or min(args.processes) < 1:
+        ap.error("--rounds, --generations and --processes must be >= 1")
     print(f"load average at start {os.getloadavg()[0]:.2f}; pop {args.pop}; {args.generations} generations "
           f"a run; {args.rounds} rounds")
     runs: dict[int, list[dict]] = {p: [] for p in args.processes}
