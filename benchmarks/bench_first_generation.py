@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -119,7 +120,10 @@ def main(argv: list[str] | None = None) -> None:
         for m in args.modes:
             cold_dir = tempfile.mkdtemp(prefix="inductor_cold_")
             rows.setdefault((m, "cold"), []).append(run(args.pop, m, cold_dir))
+            shutil.rmtree(cold_dir, ignore_errors=True)
             rows.setdefault((m, "warm"), []).append(run(args.pop, m, warm_dirs[m]))
+    for folder in warm_dirs.values():
+        shutil.rmtree(folder, ignore_errors=True)
     ref = rows[(args.modes[0], "cold")][0]["fitness"]
     for rs in rows.values():
         for r in rs:

@@ -13,8 +13,10 @@ timed interleaved on the same genomes, after checking that they plan them identi
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib.util
 import random
+import shutil
 import statistics
 import subprocess
 import sys
@@ -46,6 +48,7 @@ def module_at(ref: str, relpath: str = "prosky/neat/population_plan.py"):
                           capture_output=True, text=True).stdout
     name = Path(relpath).stem + "_baseline"
     path = Path(tempfile.mkdtemp()) / f"{name}.py"
+    atexit.register(shutil.rmtree, path.parent, True)
     path.write_text(text)
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)

@@ -14,11 +14,13 @@ Prints a markdown table: median wall and mean CPU milliseconds per generation, g
 from __future__ import annotations
 
 import argparse
+import atexit
 import hashlib
 import importlib
 import io
 import os
 import random
+import shutil
 import statistics
 import subprocess
 import sys
@@ -77,6 +79,7 @@ def load_baseline(ref: str):
     tar = subprocess.run(["git", "-C", ROOT, "archive", ref, "prosky/neat"], check=True,
                          capture_output=True).stdout
     folder = tempfile.mkdtemp(prefix="neat-baseline-")
+    atexit.register(shutil.rmtree, folder, True)  # (the package is in memory once imported)
     with tarfile.open(fileobj=io.BytesIO(tar)) as t:
         t.extractall(folder, filter="data")
     package = os.path.join(folder, "neat_baseline")
