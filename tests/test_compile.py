@@ -132,7 +132,8 @@ def test_capacity_growth_and_in_place_reload(options):
     small = random_genomes(config, 6, seed=5, max_mutations=0)
     pop = PopulationModule(small, config, min_hidden=1, min_fan_in=1, min_depth=1, dtype=F64)
     caps = pop.capacities
-    assert caps == {"population": 6, "nodes": 3 + 1, "hidden": 1, "fan_in": caps["fan_in"], "depth": 1}
+    fan_in = 0 if options[1] == ("sum",) else 1  # the sum path keeps no fan-in slots; else min_fan_in
+    assert caps == {"population": 6, "nodes": 3 + 1, "hidden": 1, "fan_in": fan_in, "depth": 1}
     params = pop.params()
     small2 = random_genomes(config, 6, seed=6, max_mutations=0)
     assert pop.load(small2) is False and pop.params().bias is params.bias  # same tensors, new values

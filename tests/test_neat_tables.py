@@ -437,12 +437,20 @@ def test_ask_rows_iterate_as_genomes_and_run_works():
     rows = tp.ask()
     assert len(rows) == len(list(rows)) == 12
     assert [g.key for g in rows] == tp.keys.tolist() and rows[3].key == int(tp.keys[3])
-    best = tp.run(lambda gs: [float(sum(c.enabled for c in g.connections.values())) for g in gs], 3)
-    assert tp.generation == 3 and best.fitness == max(best.fitness, 0.0)
+    seen: list[float] = []
+
+    def enabled_connections(gs) -> list[float]:
+        scores = [float(sum(c.enabled for c in g.connections.values())) for g in gs]
+        seen.extend(scores)
+        return scores
+
+    best = tp.run(enabled_connections, 3)
+    # the best genome ever evaluated, with the genes that scored it
+    assert tp.generation == 3 and best.fitness == max(seen)
+    assert sum(c.enabled for c in best.connections.values()) == best.fitness
     elites = [m for m in tp.members if m.fitness is not None]
     assert len(elites) >= cfg.reproduction.elitism
     assert [m.key for m in tp.members[: len(elites)]] == [m.key for m in elites]  # one species: elites first
-    assert tp.best_genome is not tp.genome(0)
 
 
 def test_rank_index_binary_search_equals_the_map(monkeypatch):

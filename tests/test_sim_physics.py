@@ -61,11 +61,13 @@ def test_finite_straight_above_user_at_h_min(preset: str, los: str, power_dbm: f
     _run_finite(scn, B=8, actions=[half + 0, half + 1])
     env = UavNomaEnv(scn, 1, dtype=torch.float64)
     env.reset()
-    env.step(torch.tensor([half + 0]))
-    _, _, _, _, info = env.step(torch.tensor([half + 1]))
-    above = info["position"][0].tolist() == [ux, uy, scn.h_min]
-    assert above or scn.timing == "pre_move"
-    assert torch.isfinite(info["se"]).all()
+    _, _, _, _, first = env.step(torch.tensor([half + 0]))
+    _, _, _, _, second = env.step(torch.tensor([half + 1]))
+    # the rates are taken straight above the user: before the first move under the published code's
+    # timing, after the second (back over the user) under the paper's
+    above = first if scn.timing == "pre_move" else second
+    assert above["position"][0].tolist() == [ux, uy, scn.h_min]
+    assert torch.isfinite(first["se"]).all() and torch.isfinite(second["se"]).all()
 
 
 def test_al_hourani_draws_follow_the_env_generator() -> None:
