@@ -320,8 +320,14 @@ def test_processes_argument_is_checked():
     assert PopulationEvaluator(env, cfg, 4, compile=False).processes == 1  # eager: one process
     assert PopulationEvaluator(env, cfg, 4, compile=True).processes == 1  # too few genomes for a worker
     n = evaluator_module.MIN_GENOMES_FOR_WORKERS
-    expected = 2 if can_fork() and usable_cpus() >= 2 and torch.get_num_threads() == 1 else 1
-    assert PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True).processes == expected
+    threads = torch.get_num_threads()
+    try:  # 2 processes by default with 1 torch thread (where 2 cores and fork are there), else 1
+        for t, expected in ((1, 2 if can_fork() and usable_cpus() >= 2 else 1), (2, 1)):
+            torch.set_num_threads(t)
+            many = PopulationEvaluator(UavNomaEnv(scn, num_envs=n), cfg, n, compile=True)
+            assert many.processes == expected
+    finally:
+        torch.set_num_threads(threads)
 
 
 def test_seeds_batched_equal_independent_runs():
