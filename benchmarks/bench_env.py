@@ -2,6 +2,7 @@
 
     python benchmarks/bench_env.py [--out runs/bench_env.json] [--sizes 50,500,5000,50000]
                                    [--threads 1,2] [--modes eager,compile] [--scenario reference_code]
+                                   [--target-s 0.6] [--repeats 3] [--device cpu]
 
 Each cell is the best of `--repeats` timed runs of whole episodes' steps (resets included), after a
 warm-up that also triggers the torch.compile of the step. Prints a markdown table and writes JSON.

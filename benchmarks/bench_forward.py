@@ -1,6 +1,7 @@
 """Per-call time of the compiled population forward: P = 50, 500, 5000 genomes, eager vs torch.compile.
 
     python benchmarks/bench_forward.py [--out runs/bench_forward.json] [--sizes 50 500 5000]
+        [--envs 1] [--mutations 50]
 
 Genomes: the published config (11 inputs, 32 outputs, identity/relu, sum), 50 genomes mutated by the
 real engine (hidden nodes, disabled genes), tiled to P. Prints a markdown table; writes JSON.

@@ -1,6 +1,7 @@
 """Throughput of prosky.neat's ask/tell alone (no network evaluation) at several population sizes.
 
 Run from the repo root:  python benchmarks/bench_neat_asktell.py [--generations 5] [--sizes 50 1000 10000]
+    [--configs xor.ini prosky-published.ini]
     [--neat-python]   (also times neat-python 2.0.0 on the same configs)
     [--baseline-ref REF [--repeats 3]]   (A/B against prosky/neat as committed at git REF, e.g.
                       HEAD: both engines in this process, runs interleaved, plus a check that

@@ -2,7 +2,8 @@
 
     python benchmarks/bench_neat_vs_neatpython.py [--generations 50] [--np-generations 3] [--full]
         [--full-without-package] [--engines tables objects] [--processes 0] [--threads 1]
-        [--no-numpy-env] [--late-conns 0] [--out runs/bench_neat_vs_neatpython.json]
+        [--no-numpy-env] [--late-conns 0] [--target-s 15] [--seed 0]
+        [--out runs/bench_neat_vs_neatpython.json]
 
 The work: presets.reference_code() (rmin 0), pop 50, 300 steps per episode, 1000 generations.
 

@@ -1,7 +1,8 @@
 """Time the oracle's two bounds over the R_min sweep and print static optimum, episode bound,
 constructive policy and SoA per r (Gbit/s).
 
-    python benchmarks/bench_oracle.py [--scenario reference_code] [--threads 1] [--json]
+    python benchmarks/bench_oracle.py [--scenario reference_code] [--rmin 0 0.5 1 1.5 2 2.5 3]
+        [--threads 1] [--json]
 """
 
 from __future__ import annotations

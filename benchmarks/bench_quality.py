@@ -7,7 +7,7 @@ ProSky row and the oracle's episode bound.
                                        [--engine tables|objects|neat-python]
                                        [--config INI] [--disable-prob P]
                                        [--reward paper|reference_code] [--w-u W]
-                                       [--restart-after N]
+                                       [--restart-after N] [--no-compile]
                                        [--out runs/bench_quality.json]
 
 For every r: `--seeds` independent populations (seeds F..F+K-1, F = --first-seed) evolve together in

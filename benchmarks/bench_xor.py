@@ -1,6 +1,7 @@
 """XOR generations-to-solve: prosky.neat vs neat-python on the same config (tests/data/xor.ini).
 
 Run from the repo root:  python benchmarks/bench_xor.py [--seeds 10] [--generations 300]
+    [--skip-neat-python]
 Prints a markdown table: solved seeds, median generations, ms per generation (with evaluation), wall.
 """
 
