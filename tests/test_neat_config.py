@@ -272,6 +272,25 @@ def test_overrides_are_validated(published):
         published.replace(neet={"pop_size": 3})
 
 
+def test_sections_built_directly_check_their_fields_types(published):
+    """``dataclasses.replace`` and the constructors take values as given (not parsed from INI text):
+    each field's type is checked there too, naming section, key and rule."""
+    import dataclasses
+
+    for section, changes, rule in (
+            (published.neat, {"pop_size": 4.5}, r"\[NEAT\] pop_size: must be an integer \(got 4\.5\)"),
+            (published.neat, {"pop_size": True}, r"\[NEAT\] pop_size: must be an integer \(got True\)"),
+            (published.neat, {"fitness_threshold": "1"}, r"\[NEAT\] fitness_threshold: must be a number"),
+            (published.neat, {"no_fitness_termination": 1}, r"no_fitness_termination: must be True or False"),
+            (published.stagnation, {"max_stagnation": 2.0}, r"\[DefaultStagnation\] max_stagnation: must be "
+                                                           r"an integer"),
+            (published.genome, {"activation_options": ["relu"]}, r"\[DefaultGenome\] activation_options: "
+                                                                 r"must be a tuple of strings")):
+        with pytest.raises(ConfigError, match=rule):
+            dataclasses.replace(section, **changes)
+    assert dataclasses.replace(published.neat, fitness_threshold=3).fitness_threshold == 3  # a number
+
+
 def test_config_is_frozen(published):
     with pytest.raises(AttributeError):
         published.neat.pop_size = 3  # type: ignore[misc]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from numbers import Integral, Real
 
 from prosky.errors import MAX_SEED
 from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
@@ -39,9 +40,26 @@ def _check(ok: bool, section: str, key: str, rule: str, value: object) -> None:
         raise ConfigError(section, key, f"{rule} (got {value!r})")
 
 
+#: Field annotation -> (the check of a value, the rule it states).
+_TYPE_RULES = {
+    "int": (lambda v: isinstance(v, Integral) and not isinstance(v, bool), "must be an integer"),
+    "int | None": (lambda v: v is None or isinstance(v, Integral) and not isinstance(v, bool),
+                   "must be an integer or None"),
+    "float": (lambda v: isinstance(v, Real) and not isinstance(v, bool), "must be a number"),
+    "bool": (lambda v: isinstance(v, bool), "must be True or False"),
+    "str": (lambda v: isinstance(v, str), "must be a string"),
+    "tuple[str, ...]": (lambda v: isinstance(v, tuple) and all(isinstance(x, str) for x in v),
+                        "must be a tuple of strings"),
+}
+
+
 def _validate_numbers(obj: object, section: str) -> None:
+    """Each field's type (a value given through ``dataclasses.replace`` or the constructor is not
+    parsed from INI text), and no NaN."""
     for f in fields(obj):  # type: ignore[arg-type]
         v = getattr(obj, f.name)
+        ok, rule = _TYPE_RULES[f.type]
+        _check(ok(v), section, f.name, rule, v)
         if isinstance(v, float):
             _check(not math.isnan(v), section, f.name, "must not be NaN", v)
 
@@ -315,6 +333,7 @@ class StagnationConfig:
 
     def __post_init__(self) -> None:
         s = "DefaultStagnation"
+        _validate_numbers(self, s)
         _check(self.species_fitness_func in STAT_FUNCTIONS, s, "species_fitness_func",
                "must be one of " + ", ".join(STAT_FUNCTIONS), self.species_fitness_func)
         _check(self.max_stagnation >= 1, s, "max_stagnation", "must be >= 1", self.max_stagnation)
