@@ -428,6 +428,22 @@ def test_reporters_work_with_the_table_engine():
     assert stats.get_fitness_mean() == pytest.approx([sum(v) / 20 for v in values])
 
 
+def test_a_negative_genome_index_counts_from_the_end():
+    """genome(-1) is the last genome, genes and all, as rows[-1] is (the table's rows past the population
+    hold a bred-away genome's genes); an index past either end names the range."""
+    cfg = Config.from_ini(PUBLISHED).replace(neat={"pop_size": 12})
+    tp = TablePopulation(cfg, seed=1)
+    tp.tell([float(i) for i in range(12)])  # a bred generation: spare rows hold the old genes
+
+    def genes(g):
+        return g.key, sorted(g.nodes), sorted((k, c.weight, c.enabled) for k, c in g.connections.items())
+
+    assert genes(tp.genome(-1)) == genes(tp.genome(11)) == genes(tp.ask()[-1])
+    for bad in (12, -13, 1.0, True):
+        with pytest.raises(IndexError, match=r"i: must be a genome index in \[-12, 11\]"):
+            tp.genome(bad)
+
+
 def test_ask_rows_iterate_as_genomes_and_run_works():
     """ask() of the table engine reads like the object engine's list: len, iteration and indexing give
     genomes, so Population.run's evaluate(genomes) contract holds; elites keep their fitness and come

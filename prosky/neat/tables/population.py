@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Iterator, Sequence
+from numbers import Integral
 
 import numpy as np
 
@@ -177,7 +178,12 @@ class TablePopulation(AskTellLoop):
         return GenomeRows(self.table, self.keys)
 
     def genome(self, i: int) -> Genome:
-        """The i-th genome of ``ask()`` as an object-engine ``Genome`` (with its fitness, if known)."""
+        """The i-th genome of ``ask()`` as an object-engine ``Genome`` (with its fitness, if known);
+        a negative i counts from the end, as in a list."""
+        n = len(self.keys)
+        if not isinstance(i, Integral) or isinstance(i, bool) or not -n <= i < n:
+            raise IndexError(f"i: must be a genome index in [-{n}, {n - 1}], got {i!r}")
+        i = int(i) % n  # (the table's rows past the population hold stale genes: never read them)
         return self.table.genome(i, int(self.keys[i]), self.members[i].fitness)
 
     def genomes(self) -> list[Genome]:
