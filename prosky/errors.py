@@ -68,6 +68,13 @@ def check_count(name: str, value: object, low: int = 1, or_none: bool = False) -
         raise ValueError(f"{name}: must be an integer >= {low}{' or None' if or_none else ''}, got {value!r}")
 
 
+def check_flag(name: str, value: object) -> None:
+    """A ValueError "NAME: must be True or False, got VALUE" unless ``value`` is a bool (a string such as
+    "off" would read as true)."""
+    if not isinstance(value, bool):
+        raise ValueError(f"{name}: must be True or False, got {value!r}")
+
+
 def check_seed(name: str, value: object) -> None:
     """A ValueError naming ``name`` unless ``value`` is None or an integer in [0, MAX_SEED]."""
     v = as_integer(value)

@@ -100,3 +100,21 @@ def test_another_preset_gets_the_inputs_the_champion_trained_on():
     back = with_champion_inputs(presets.reference_code(), presets.paper())
     assert (back.observation, back.obs_state, back.timing) == ("paper", "current", "pre_move")
     assert not back.observes_before_move
+
+
+def test_evaluate_champion_takes_a_scenario_with_the_champions_inputs(tmp_path):
+    """A Scenario given as `scenario` is run with the inputs the champion trained on (here the state
+    after each move), as the function form with `with_champion_inputs` does; anything else that is not a
+    function is refused, naming the argument."""
+    from prosky.train.evaluate import evaluate_champion, with_champion_inputs
+
+    torch.manual_seed(0)
+    trained = presets.reference_code(obs_state="current")
+    path = save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", champion_meta(trained))
+    target = presets.reference_code(rmin=2.0)
+    given = evaluate_champion(path, target)
+    assert given["obs_state"] == "current" and given["rmin"] == 2.0
+    assert given == evaluate_champion(path, lambda stored: with_champion_inputs(target, stored))
+    assert given["sum_rate_gbps"] != evaluate_champion(path, lambda stored: target)["sum_rate_gbps"]
+    with pytest.raises(TypeError, match=r"^scenario: expected a Scenario or a function of the stored one"):
+        evaluate_champion(path, "reference_code")

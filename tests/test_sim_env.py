@@ -214,6 +214,8 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
     (lambda: presets.paper().replace(bogus=1), "bogus"),
     (lambda: UavNomaEnv(presets.paper(), num_envs=0), "num_envs"),
     (lambda: UavNomaEnv(presets.paper(), dtype=torch.float16), "dtype"),
+    (lambda: UavNomaEnv(presets.paper(), compile="off"), r"compile: must be True or False, got 'off'"),
+    (lambda: UavNomaEnv(presets.paper(), validate_actions=0), r"validate_actions: must be True or False"),
 ])
 def test_bad_scenario_or_env_raises_naming_field(make, field: str) -> None:
     with pytest.raises(ValueError, match=field):

@@ -309,6 +309,23 @@ def test_no_workers_from_a_daemonic_process():
         assert pool.map(_in_daemon, [0]) == [(False, 1)]
 
 
+def test_trainer_arguments_a_user_may_get_wrong_are_refused_by_name(tmp_path):
+    scn, cfg = small(pop=4)
+    with pytest.raises(ValueError, match=r"^compile: must be True or False, got 'off'"):
+        NeatTrainer(scn, cfg, [0], compile="off")  # a non-empty string reads as true
+    trainer = NeatTrainer(scn, cfg, [0])
+    for bad in (1.5, -1, True):
+        with pytest.raises(ValueError, match=r"^generations: must be an integer >= 0"):
+            trainer.run(bad)
+    with pytest.raises(ValueError, match=r"^checkpoint_every: must be an integer >= 0"):
+        trainer.run(1, checkpoint_every=0.5, checkpoint_path=tmp_path / "ck.pkl")
+    assert trainer.generation == 0 and not (tmp_path / "ck.pkl").exists()
+    with pytest.raises(TypeError, match=r"^scenario: expected a prosky.sim.Scenario"):
+        neat_config_for("reference_code")
+    with pytest.raises(ValueError, match=r"^ini: must name an INI file, or be None"):
+        neat_config_for(scn, "")  # (read as the published INI without its published-code rule before)
+
+
 def test_processes_argument_is_checked():
     scn, cfg = small(pop=4)
     env = UavNomaEnv(scn, num_envs=4)

@@ -7,7 +7,7 @@ from typing import NamedTuple
 import torch
 
 from ..devices import checked_device
-from ..errors import check_count, check_seed
+from ..errors import check_count, check_flag, check_seed
 from .actions import action_table
 from .channel import path_gain
 from .noma import Clusters, make_clusters, spectral_efficiency, user_shares
@@ -78,6 +78,8 @@ class UavNomaEnv:
             raise ValueError(f"scenario: must be a Scenario (see prosky.sim.presets), got "
                              f"{type(scenario).__name__}")
         check_seed("seed", seed)
+        check_flag("validate_actions", validate_actions)
+        check_flag("compile", compile)
         self.scenario = scenario
         self.num_envs = int(num_envs)
         self.device = checked_device(device)

@@ -78,10 +78,18 @@ def _is_stdout(path: str | Path) -> bool:
         return False
 
 
-def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario] | None = None,
+def evaluate_champion(path: str | Path, scenario: Callable[[Scenario], Scenario] | Scenario | None = None,
                       device: torch.device | str = "cpu", trace: str | Path | None = None) -> dict:
     """One greedy episode of the champion at `path`; `scenario(stored)` may replace its stored scenario
-    (another preset, other power or rmin); returns sum rate, SE, EE, per-user rates and env_steps."""
+    (another preset, other power or rmin), or `scenario` a Scenario to run it on instead, with the
+    inputs the champion was trained on (`with_champion_inputs`); returns sum rate, SE, EE, per-user
+    rates and env_steps."""
+    if isinstance(scenario, Scenario):
+        target = scenario
+        scenario = lambda stored: with_champion_inputs(target, stored)  # noqa: E731
+    elif scenario is not None and not callable(scenario):
+        raise TypeError(f"scenario: expected a Scenario or a function of the stored one (such as lambda s: "
+                        f"s.replace(rmin=2.0)), got {type(scenario).__name__}")
     module, meta = load_champion(path, map_location=str(device))
     stored = Scenario.from_dict(meta["scenario"])
     scn = scenario(stored) if scenario else stored

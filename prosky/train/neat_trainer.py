@@ -12,7 +12,7 @@ from pathlib import Path
 import torch
 
 from ..atomic import write_atomic
-from ..errors import MAX_SEED, ArgumentError, as_integer, check_count
+from ..errors import MAX_SEED, ArgumentError, as_integer, check_count, check_flag
 from ..neat import PUBLISHED_INI, CompleteExtinctionException, Config, ConfigError, Population
 from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
@@ -38,7 +38,12 @@ def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size:
     default the published INI with ``PUBLISHED_CODE_RULES``, as the published code ran it. A
     ConfigError for a config of recurrent genomes (``feed_forward = False``): the trainer's networks
     are feed-forward."""
-    config = Config.from_ini(ini or PUBLISHED_INI)
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected a prosky.sim.Scenario (presets.get(name)), got "
+                        f"{type(scenario).__name__}")
+    if ini is not None and not str(ini).strip():
+        raise ValueError(f"ini: must name an INI file, or be None for the published one, got {ini!r}")
+    config = Config.from_ini(PUBLISHED_INI if ini is None else ini)
     if not config.genome.feed_forward:
         raise ConfigError("DefaultGenome", "feed_forward", "prosky trains and compiles feed-forward networks "
                           "only (got False)")
@@ -119,6 +124,7 @@ class NeatTrainer:
             raise ValueError(f"seeds: must differ (a repeated seed evolves the same population twice), got "
                              f"{seeds!r}")
         check_count("envs_per_genome", envs_per_genome)
+        check_flag("compile", compile)
         if layouts is not None and not isinstance(layouts, torch.Tensor):
             raise ValueError(f"layouts: must be a tensor [envs_per_genome, users, 2], got "
                              f"{type(layouts).__name__}")
@@ -267,6 +273,8 @@ class NeatTrainer:
         out of the cyclic garbage collector's reach with `gc.freeze()` for the rest of the run: otherwise
         every full collection re-scans them, a pause of 0.1-0.3 s every few generations.
         """
+        check_count("generations", generations, low=0)
+        check_count("checkpoint_every", checkpoint_every, low=0)
         frozen = False
         try:
             while self.generation < generations and self.running:
