@@ -7,6 +7,7 @@ no regular file or folder (a device such as /dev/null, a FIFO, a socket) is writ
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import stat
@@ -69,6 +70,8 @@ def atomic_path(path: str | Path, keep_name: bool = False) -> Iterator[Path]:
     if not atomic:
         yield path
         return
+    if path.is_dir():  # (else the rename fails naming the temporary file)
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     folder = None
     if keep_name:

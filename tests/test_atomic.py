@@ -31,6 +31,16 @@ def test_a_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, keep_nam
     assert target.read_bytes() == b"new" and [p.name for p in tmp_path.iterdir()] == ["out.bin"]
 
 
+@pytest.mark.parametrize("keep_name", [False, True])
+def test_a_folder_as_the_target_is_refused_naming_it(tmp_path, keep_name):
+    """(The rename onto a folder failed naming the temporary file, which a caller would report.)"""
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError, match=f"is a folder, not a file: '{folder}'"):
+        write_atomic(folder, lambda p: p.write_bytes(b"x"), keep_name=keep_name)
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"] and not list(folder.iterdir())
+
+
 def test_champion_archive_is_named_after_its_file(tmp_path):
     scn = presets.reference_code()
     path = save_module(torch.nn.Linear(11, 32), tmp_path / "champion.pt", champion_meta(scn))
