@@ -88,3 +88,18 @@ def test_soa_reports_its_reward_under_the_scenario_reward(kind: str, r: float) -
     expected = 8.0 * sum(se) * all(met) + 50.0 * sum(met) + own
     assert out["mean_reward"] == pytest.approx(expected, rel=1e-12)
     assert out["steps_meeting_rmin"] == (scn.num_steps if all(met) else 0)
+
+
+
+def test_a_preset_name_instead_of_a_scenario_is_refused_by_name() -> None:
+    """The baselines' entry points take a Scenario; a preset's name (the usual slip) names the argument
+    instead of failing on an attribute deep inside."""
+    from prosky.baselines import oracle
+
+    name = "reference_code"
+    for call in (lambda: soa(name), lambda: soa_position(name), lambda: oracle.static_optimum(name),
+                 lambda: oracle.episode_upper_bound(name), lambda: oracle.episode_bound_gbps(name),
+                 lambda: oracle.fraction_of_bound(name, 1.0), lambda: oracle.evaluate(name)):
+        with pytest.raises(TypeError, match=r"^scenario: expected a prosky.sim.Scenario "
+                                            r"\(presets.get\(name\) makes one\), got str$"):
+            call()

@@ -210,6 +210,8 @@ def test_rows_past_the_genomes_copy_the_last_one():
             rows.load(genomes, population=bad)
     with pytest.raises(ValueError, match="no copies of none"):
         PopulationModule([], config, population=2)
+    with pytest.raises(TypeError, match=r"^config: expected a prosky.neat.Config .*got str$"):
+        PopulationModule(genomes, "prosky-published.ini")
 
 
 def test_errors_match_reference_and_leave_module_unchanged():

@@ -12,7 +12,7 @@ rate counts every user's SE), and `episode_upper_bound_unconstrained_gbps` bound
 
 from __future__ import annotations
 
-from prosky.sim.scenario import Scenario
+from prosky.sim.scenario import Scenario, check_scenario
 
 from .episode import episode_upper_bound
 from .split import best_split, evaluate_positions, share_lattice
@@ -24,6 +24,7 @@ __all__ = ["static_optimum", "episode_upper_bound", "evaluate", "best_split", "e
 
 def episode_bound_gbps(scenario: Scenario) -> float | None:
     """The episode upper bound in Gbit/s alone (no constructive run); None where it is not defined."""
+    check_scenario(scenario)
     if scenario.los_model != "always":
         return None
     return episode_upper_bound(scenario, constructive=False)["episode_upper_bound_gbps"]
@@ -49,6 +50,7 @@ def evaluate(scenario: Scenario, constructive: bool = True) -> dict:
     reward: the scenario's reward settings, which only the constructive policy's mean_reward depends on;
     wall_s: seconds for both.
     """
+    check_scenario(scenario)
     stat = static_optimum(scenario)
     ep = episode_upper_bound(scenario, constructive=constructive)
     out = dict(stat, algo="oracle")

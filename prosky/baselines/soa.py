@@ -17,13 +17,14 @@ import torch
 from prosky.sim.metrics import energy_efficiency, sum_rate_gbps
 from prosky.sim.noma import is_weak, min_weak_share, spectral_efficiency, user_shares
 from prosky.sim.reward import reward
-from prosky.sim.scenario import Scenario
+from prosky.sim.scenario import Scenario, check_scenario
 
 from .split import FEAS_TOL, scenario_clusters, snr_at
 
 
 def soa_position(scenario: Scenario, h: float = 50.0) -> tuple[float, float, float]:
     """The SoA hover point (x, y, h): users' centroid (truncated on the code's grid), h clamped."""
+    check_scenario(scenario)
     if not isinstance(h, (int, float)) or isinstance(h, bool) or not math.isfinite(h):
         raise ValueError(f"h: must be a finite number of metres, got {h!r}")
     s = scenario
@@ -47,6 +48,7 @@ def soa(scenario: Scenario, h: float = 50.0) -> dict:
     rounding can miss by an ulp; the reward counts a user within 1e-9 of rmin as meeting it, as
     ``feasible`` does (the env's reward, on SE that cannot land there, would not).
     """
+    check_scenario(scenario)
     s = scenario
     pos = torch.tensor([soa_position(s, h)], dtype=torch.float64)  # [1, 3]
     snr = snr_at(s, pos)  # [1, U]

@@ -27,7 +27,7 @@ import torch
 
 from prosky.sim.channel import path_gain
 from prosky.sim.noma import Clusters, is_weak, make_clusters, min_weak_share, spectral_efficiency, user_shares
-from prosky.sim.scenario import Scenario
+from prosky.sim.scenario import Scenario, check_scenario
 
 #: A user counts as meeting rmin when SE >= rmin - FEAS_TOL (the best split meets it with equality).
 FEAS_TOL = 1e-9
@@ -65,7 +65,9 @@ def expand(cl: Clusters, n: int) -> Clusters:
 
 
 def check_los(scn: Scenario) -> None:
-    """Raise NotImplementedError unless every link is LoS (the oracle's gains are deterministic)."""
+    """Raise NotImplementedError unless every link is LoS (the oracle's gains are deterministic); a
+    TypeError unless ``scn`` is a Scenario."""
+    check_scenario(scn)
     if scn.los_model != "always":
         raise NotImplementedError(
             f"los_model={scn.los_model!r}: the oracle and SoA need deterministic gains; the random "

@@ -130,6 +130,9 @@ def genome_config(config: Any) -> Any:
         section = getattr(config, attr, None)
         if section is not None:
             return section
+    if not (hasattr(config, "input_keys") and hasattr(config, "output_keys")):
+        raise TypeError(f"config: expected a prosky.neat.Config (or its genome section, or a neat-python "
+                        f"Config), got {type(config).__name__}")
     return config
 
 

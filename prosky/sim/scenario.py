@@ -212,6 +212,13 @@ class Scenario:
         return cls(**data)
 
 
+def check_scenario(value: object, name: str = "scenario") -> None:
+    """A TypeError naming ``name`` unless ``value`` is a Scenario (a preset's name is the usual mistake)."""
+    if not isinstance(value, Scenario):
+        raise TypeError(f"{name}: expected a prosky.sim.Scenario (presets.get(name) makes one), got "
+                        f"{type(value).__name__}")
+
+
 def _as_pairs(users) -> list:
     try:
         pairs = [tuple(u) for u in users]

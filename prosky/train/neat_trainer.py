@@ -18,6 +18,7 @@ from ..neat.tables import RowsStack, TablePopulation
 from ..sim import Scenario, UavNomaEnv
 from ..sim.metrics import energy_efficiency, sum_rate_gbps
 from ..sim.observation import obs_dim
+from ..sim.scenario import check_scenario
 from .checkpoint import checked_state, checkpoint_device, read_checkpoint
 from .evaluator import PopulationEvaluator
 from .reporting import TrainingReporter
@@ -38,9 +39,7 @@ def neat_config_for(scenario: Scenario, ini: str | Path | None = None, pop_size:
     default the published INI with ``PUBLISHED_CODE_RULES``, as the published code ran it. A
     ConfigError for a config of recurrent genomes (``feed_forward = False``): the trainer's networks
     are feed-forward."""
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario: expected a prosky.sim.Scenario (presets.get(name)), got "
-                        f"{type(scenario).__name__}")
+    check_scenario(scenario)
     if ini is not None and not str(ini).strip():
         raise ValueError(f"ini: must name an INI file, or be None for the published one, got {ini!r}")
     config = Config.from_ini(PUBLISHED_INI if ini is None else ini)
