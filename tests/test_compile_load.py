@@ -212,6 +212,10 @@ def test_rows_past_the_genomes_copy_the_last_one():
         PopulationModule([], config, population=2)
     with pytest.raises(TypeError, match=r"^config: expected a prosky.neat.Config .*got str$"):
         PopulationModule(genomes, "prosky-published.ini")
+    empty = PopulationModule([], config)  # a tested case of load; its forward names the problem
+    for obs in (torch.zeros(0, 1, 11), torch.zeros(3, 11)):
+        with pytest.raises(ValueError, match=r"^obs: the module holds no genomes"):
+            empty(obs)
 
 
 def test_errors_match_reference_and_leave_module_unchanged():

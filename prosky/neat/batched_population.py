@@ -200,6 +200,8 @@ class PopulationModule(nn.Module):
         """obs [P, E, n_in] or [P * E, n_in] (genome-major) -> [P, E, n_out]; a ValueError for any other
         shape or another float dtype than the module's."""
         P, n_in = self.population, self.num_inputs
+        if P == 0:  # (an [N, n_in] batch would fail on a reshape inside)
+            raise ValueError("obs: the module holds no genomes to run it through (load some first)")
         shaped = obs.dim() == 3 and obs.shape[0] == P or obs.dim() == 2 and obs.shape[0] % max(P, 1) == 0
         if not shaped or obs.shape[-1] != n_in or obs.shape[0] == 0:
             raise ValueError(f"obs: expected shape [{P}, E, {n_in}] or [{P} * E, {n_in}] (genome-major, "
