@@ -214,6 +214,9 @@ def test_env_action_count_follows_clusters(U: int, K: int) -> None:
     (lambda: presets.paper().replace(bogus=1), "bogus"),
     (lambda: UavNomaEnv(presets.paper(), num_envs=0), "num_envs"),
     (lambda: UavNomaEnv(presets.paper(), dtype=torch.float16), "dtype"),
+    (lambda: presets.paper().replace(users=(("a", 1.0),)), r"users: each user's \(x, y\) must be numbers"),
+    (lambda: presets.paper().replace(start="123"), r"start: must be an \(x, y, h\) triple of numbers"),
+    (lambda: presets.paper().replace(start=(0.0, 0.0, "x")), r"start: the \(x, y, h\) must be numbers"),
     (lambda: UavNomaEnv(presets.paper(), compile="off"), r"compile: must be True or False, got 'off'"),
     (lambda: UavNomaEnv(presets.paper(), validate_actions=0), r"validate_actions: must be True or False"),
 ])

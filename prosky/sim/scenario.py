@@ -122,8 +122,9 @@ class Scenario:
     """Free-form metadata (not used by the physics)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "users", tuple((float(x), float(y)) for x, y in _as_pairs(self.users)))
-        object.__setattr__(self, "start", tuple(float(v) for v in self.start))
+        object.__setattr__(self, "users", tuple(_numbers(u, "users", "each user's (x, y)")
+                                                for u in _as_pairs(self.users)))
+        object.__setattr__(self, "start", _start(self.start))
         _validate(self)
 
     # ---- derived quantities -------------------------------------------------------------------
@@ -228,6 +229,28 @@ def _as_pairs(users) -> list:
         if len(u) != 2:
             raise ValueError(f"users: each user must be an (x, y) pair, got {u!r}")
     return pairs
+
+
+def _numbers(values: tuple, name: str, what: str) -> tuple[float, ...]:
+    """`values` as floats (numbers, numpy or 0-d torch scalars); a ValueError naming `name` for a string,
+    a bool or anything else float() does not take."""
+    try:
+        if any(isinstance(v, (str, bytes, bool)) for v in values):
+            raise TypeError
+        return tuple(float(v) for v in values)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: {what} must be numbers, got {values!r}") from e
+
+
+def _start(start) -> tuple[float, ...]:
+    """The start as floats: a sequence of numbers (a string would read as its characters)."""
+    if isinstance(start, (str, bytes)):
+        raise ValueError(f"start: must be an (x, y, h) triple of numbers, got {start!r}")
+    try:
+        values = tuple(start)
+    except TypeError as e:
+        raise ValueError(f"start: must be an (x, y, h) triple of numbers, got {start!r}") from e
+    return _numbers(values, "start", "the (x, y, h)")
 
 
 def _finite(s: Scenario, name: str) -> None:
