@@ -270,6 +270,11 @@ def test_overrides_are_validated(published):
         published.with_overrides({"Genome": {"num_inputs": 3}})
     with pytest.raises(ConfigError):
         published.replace(neet={"pop_size": 3})
+    with pytest.raises(ConfigError, match=r"^\[NEAT\]: its overrides must be a mapping of key -> value"):
+        published.with_overrides({"NEAT": 5})
+    assert published.with_overrides({"NEAT": [("pop_size", 4)]}).neat.pop_size == 4  # pairs, as dict() takes
+    with pytest.raises(TypeError, match=r"^overrides: expected a mapping of section -> \{key: value\}"):
+        published.with_overrides("NEAT")
 
 
 def test_sections_built_directly_check_their_fields_types(published):

@@ -184,10 +184,18 @@ class Config:
 
     def with_overrides(self, overrides: Mapping[str, Mapping[str, Any]]) -> Config:
         """A changed copy: ``{"NEAT": {"pop_size": 500}, "DefaultGenome": {...}}``, validated."""
+        if not isinstance(overrides, Mapping):
+            raise TypeError(f"overrides: expected a mapping of section -> {{key: value}}, got "
+                            f"{type(overrides).__name__}")
         changed = {}
         for section, values in overrides.items():
             if section not in SECTIONS:
                 raise ConfigError(section, None, "unknown section (expected " + ", ".join(SECTIONS) + ")")
+            try:
+                values = dict(values)  # (a mapping, or (key, value) pairs)
+            except (TypeError, ValueError):
+                raise ConfigError(section, None, f"its overrides must be a mapping of key -> value (got "
+                                  f"{values!r})") from None
             attr = SECTIONS[section][0]
             current = {f.name: getattr(getattr(self, attr), f.name)
                        for f in dataclasses.fields(getattr(self, attr))}
