@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from numbers import Integral, Real
 
-from prosky.errors import MAX_SEED
+from prosky.errors import MAX_SEED, as_float, as_integer
 from prosky.neat.activations import ACTIVATIONS, AGGREGATIONS
 from prosky.neat.genes import BoolAttr, FloatAttr, StringAttr
 from prosky.neat.stats import STAT_FUNCTIONS
@@ -42,10 +41,9 @@ def _check(ok: bool, section: str, key: str, rule: str, value: object) -> None:
 
 #: Field annotation -> (the check of a value, the rule it states).
 _TYPE_RULES = {
-    "int": (lambda v: isinstance(v, Integral) and not isinstance(v, bool), "must be an integer"),
-    "int | None": (lambda v: v is None or isinstance(v, Integral) and not isinstance(v, bool),
-                   "must be an integer or None"),
-    "float": (lambda v: isinstance(v, Real) and not isinstance(v, bool), "must be a number"),
+    "int": (lambda v: as_integer(v) is not None, "must be an integer"),
+    "int | None": (lambda v: v is None or as_integer(v) is not None, "must be an integer or None"),
+    "float": (lambda v: as_float(v) is not None, "must be a number"),
     "bool": (lambda v: isinstance(v, bool), "must be True or False"),
     "str": (lambda v: isinstance(v, str), "must be a string"),
     "tuple[str, ...]": (lambda v: isinstance(v, tuple) and all(isinstance(x, str) for x in v),

@@ -19,10 +19,10 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Iterator, Sequence
-from numbers import Integral
 
 import numpy as np
 
+from prosky.errors import as_integer
 from prosky.neat.config import Config
 from prosky.neat.genome import Genome, configure_new
 from prosky.neat.innovation import InnovationTracker
@@ -181,9 +181,10 @@ class TablePopulation(AskTellLoop):
         """The i-th genome of ``ask()`` as an object-engine ``Genome`` (with its fitness, if known);
         a negative i counts from the end, as in a list."""
         n = len(self.keys)
-        if not isinstance(i, Integral) or isinstance(i, bool) or not -n <= i < n:
+        k = as_integer(i)
+        if k is None or not -n <= k < n:
             raise IndexError(f"i: must be a genome index in [-{n}, {n - 1}], got {i!r}")
-        i = int(i) % n  # (the table's rows past the population hold stale genes: never read them)
+        i = k % n  # (the table's rows past the population hold stale genes: never read them)
         return self.table.genome(i, int(self.keys[i]), self.members[i].fitness)
 
     def genomes(self) -> list[Genome]:
